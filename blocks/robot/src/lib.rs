@@ -1,0 +1,1 @@
+//! rexy-robot (to be written).

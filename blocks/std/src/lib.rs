@@ -1,0 +1,1 @@
+//! rexy-std (to be written).

@@ -1,0 +1,81 @@
+//! Diagrams: the TOML format ([`format`]), validation and building ([`build`]), execution
+//! order ([`order`]), and the built [`Plan`] the executive runs.
+
+use crate::block::{Block, BlockSpec, LoadedFile};
+use crate::record::{BlockLayout, TaskLayout};
+use crate::scene::SceneFn;
+use crate::signal::{SignalType, Value};
+use std::ops::Range;
+use std::path::PathBuf;
+
+/// A loaded, validated diagram, ready to run.
+pub struct Plan {
+    /// The diagram file.
+    pub path: PathBuf,
+    /// Its TOML text (recorded in logs as `rexy.diagram`).
+    pub text: String,
+    /// The executive's base tick.
+    pub tick_ns: u64,
+    pub tasks: Vec<TaskPlan>,
+    /// Every file a block loaded, in load order.
+    pub files: Vec<LoadedFile>,
+    /// Non-fatal findings (an Outport nobody reads, ...).
+    pub warnings: Vec<String>,
+}
+
+/// One task: its timing and its blocks in execution order over a pre-allocated signal table.
+pub struct TaskPlan {
+    pub name: String,
+    /// Period as a multiple of the tick.
+    pub factor: u64,
+    pub period_ns: u64,
+    /// SCHED_FIFO priority requested (1..=99, higher runs first).
+    pub priority: u8,
+    /// Release offset of the first tick.
+    pub offset_ns: u64,
+    /// Blocks in execution order.
+    pub blocks: Vec<BlockInstance>,
+    /// Initial signal table: every block's outputs, then the constants feeding open inputs.
+    pub signals: Vec<Value>,
+}
+
+/// A block placed in a task.
+pub struct BlockInstance {
+    pub name: String,
+    pub spec: &'static BlockSpec,
+    pub block: Box<dyn Block>,
+    /// Its outputs' slots in the task's signal table.
+    pub outputs: Range<usize>,
+    pub output_types: Vec<SignalType>,
+    pub input_types: Vec<SignalType>,
+    /// For each input, the slot it reads.
+    pub inputs: Vec<usize>,
+    pub scene: Option<SceneFn>,
+    /// Line of the block's declaration in the diagram (for messages).
+    pub line: usize,
+}
+
+impl TaskPlan {
+    pub fn layout(&self) -> TaskLayout {
+        TaskLayout {
+            task: self.name.clone(),
+            period_ns: self.period_ns,
+            blocks: self
+                .blocks
+                .iter()
+                .map(|b| BlockLayout {
+                    name: b.name.clone(),
+                    type_name: b.spec.name,
+                    outputs: b.spec.outputs.iter().map(|p| p.name).zip(b.output_types.iter().copied()).collect(),
+                    first_signal: b.outputs.start,
+                })
+                .collect(),
+        }
+    }
+}
+
+impl Plan {
+    pub fn layouts(&self) -> Vec<TaskLayout> {
+        self.tasks.iter().map(TaskPlan::layout).collect()
+    }
+}

@@ -1,0 +1,35 @@
+//! # rexy-runtime
+//!
+//! The core of rexy: everything a block diagram needs to exist and to run, and nothing about
+//! any particular block. It owns
+//! - the **block API** ([`block`], [`signal`], [`param`]): the [`Block`] trait, port and
+//!   parameter declarations, the values that flow along wires;
+//! - the **registry** ([`registry`]) mapping a type name (`INTEG`, `JOG`, ...) to a constructor;
+//! - the **diagram** ([`diagram`]): the TOML format, its validation with `file:line:col`
+//!   errors, execution order inside a task, and the built [`diagram::Plan`];
+//! - the **executive** ([`exec`]): one real-time thread per task on an absolute-deadline grid,
+//!   or all tasks interleaved in simulated time, with lock-free hand-offs between tasks
+//!   ([`handoff`]) and per-task statistics ([`stats`]);
+//! - the **recording hook** ([`record`]) through which a logger (the `rexy-log` crate) receives
+//!   every tick's signals without ever blocking a task.
+//!
+//! Blocks live in other crates (`rexy-std`, `rexy-robot`, plugins); MCAP encoding lives in
+//! `rexy-log`; the command line lives in the `rexy` binary.
+
+pub mod block;
+pub mod diagram;
+pub mod error;
+pub mod exec;
+pub mod handoff;
+pub mod param;
+pub mod record;
+pub mod registry;
+pub mod scene;
+pub mod signal;
+pub mod stats;
+pub mod testing;
+
+pub use block::{Block, BlockSpec, InitCtx, InitError, Io, Kind, PortDefault, PortSpec, StepCtx};
+pub use param::{ParamDefault, ParamKind, ParamSpec, ParamValue};
+pub use registry::Registry;
+pub use signal::{SignalType, Value};

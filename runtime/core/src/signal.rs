@@ -1,0 +1,140 @@
+//! Signals: the values that travel along the wires of a diagram, and their types.
+//!
+//! Every port has a [`SignalType`] fixed when the diagram loads; the executive pre-allocates one
+//! [`Value`] per output port and blocks overwrite it in place every tick, so a tick never
+//! allocates. Vectors and matrices are `nalgebra` dynamic types sized once at load.
+
+use nalgebra::{DMatrix, DVector};
+use std::fmt;
+
+/// The type of a port, with its size for vectors and matrices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SignalType {
+    Bool,
+    Int,
+    Real,
+    /// A column vector of `f64` with a fixed length.
+    Vector(usize),
+    /// A matrix of `f64` with fixed rows and columns.
+    Matrix(usize, usize),
+}
+
+impl SignalType {
+    /// A zero value of this type (false, 0, 0.0, zero vector or matrix).
+    pub fn zero(self) -> Value {
+        match self {
+            SignalType::Bool => Value::Bool(false),
+            SignalType::Int => Value::Int(0),
+            SignalType::Real => Value::Real(0.0),
+            SignalType::Vector(n) => Value::Vector(DVector::zeros(n)),
+            SignalType::Matrix(r, c) => Value::Matrix(DMatrix::zeros(r, c)),
+        }
+    }
+
+    /// Number of `f64`-sized scalars in a value of this type.
+    pub fn scalar_count(self) -> usize {
+        match self {
+            SignalType::Bool | SignalType::Int | SignalType::Real => 1,
+            SignalType::Vector(n) => n,
+            SignalType::Matrix(r, c) => r * c,
+        }
+    }
+}
+
+impl fmt::Display for SignalType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SignalType::Bool => write!(f, "bool"),
+            SignalType::Int => write!(f, "int"),
+            SignalType::Real => write!(f, "real"),
+            SignalType::Vector(n) => write!(f, "vector[{n}]"),
+            SignalType::Matrix(r, c) => write!(f, "matrix[{r}x{c}]"),
+        }
+    }
+}
+
+/// A signal value. Its variant and size never change after load.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    Bool(bool),
+    Int(i64),
+    Real(f64),
+    Vector(DVector<f64>),
+    Matrix(DMatrix<f64>),
+}
+
+impl Value {
+    pub fn signal_type(&self) -> SignalType {
+        match self {
+            Value::Bool(_) => SignalType::Bool,
+            Value::Int(_) => SignalType::Int,
+            Value::Real(_) => SignalType::Real,
+            Value::Vector(v) => SignalType::Vector(v.len()),
+            Value::Matrix(m) => SignalType::Matrix(m.nrows(), m.ncols()),
+        }
+    }
+
+    /// Copies `other` into `self` without allocating when both have the same type and size
+    /// (always the case between connected ports). Returns false (and leaves `self`) otherwise.
+    pub fn copy_from(&mut self, other: &Value) -> bool {
+        match (self, other) {
+            (Value::Bool(a), Value::Bool(b)) => *a = *b,
+            (Value::Int(a), Value::Int(b)) => *a = *b,
+            (Value::Real(a), Value::Real(b)) => *a = *b,
+            (Value::Vector(a), Value::Vector(b)) if a.len() == b.len() => a.copy_from(b),
+            (Value::Matrix(a), Value::Matrix(b)) if a.shape() == b.shape() => a.copy_from(b),
+            _ => return false,
+        }
+        true
+    }
+
+    /// The value as a real number: reals as they are, integers converted, booleans as 0 or 1,
+    /// NaN for vectors and matrices.
+    pub fn as_real(&self) -> f64 {
+        match self {
+            Value::Real(x) => *x,
+            Value::Int(i) => *i as f64,
+            Value::Bool(b) => f64::from(u8::from(*b)),
+            _ => f64::NAN,
+        }
+    }
+
+    /// The value as a boolean: booleans as they are, numbers true when nonzero.
+    pub fn as_bool(&self) -> bool {
+        match self {
+            Value::Bool(b) => *b,
+            Value::Int(i) => *i != 0,
+            Value::Real(x) => *x != 0.0,
+            _ => false,
+        }
+    }
+
+    /// The value as an integer (reals truncated toward zero, saturating).
+    pub fn as_int(&self) -> i64 {
+        match self {
+            Value::Int(i) => *i,
+            Value::Real(x) => *x as i64,
+            Value::Bool(b) => i64::from(*b),
+            _ => 0,
+        }
+    }
+
+    /// The elements as a slice: one element for scalars that are reals, the column-major data
+    /// for matrices, empty for booleans and integers.
+    pub fn as_slice(&self) -> &[f64] {
+        match self {
+            Value::Real(x) => std::slice::from_ref(x),
+            Value::Vector(v) => v.as_slice(),
+            Value::Matrix(m) => m.as_slice(),
+            _ => &[],
+        }
+    }
+
+    /// True when every real element is finite (booleans and integers always are).
+    pub fn is_finite(&self) -> bool {
+        match self {
+            Value::Bool(_) | Value::Int(_) => true,
+            _ => self.as_slice().iter().all(|x| x.is_finite()),
+        }
+    }
+}

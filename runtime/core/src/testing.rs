@@ -1,0 +1,125 @@
+//! A harness to test one block by hand: build it from parameters, set its inputs, step it,
+//! read its outputs. Used by the block crates' unit tests.
+//!
+//! ```
+//! # use rexy_runtime::{testing::Harness, Block, BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx};
+//! # struct Double;
+//! # static SPEC: BlockSpec = BlockSpec { name: "DOUBLE", summary: "", doc: "",
+//! #     inputs: &[PortSpec::real("u", "")], outputs: &[PortSpec::real("y", "")], params: &[] };
+//! # impl Block for Double {
+//! #     fn spec() -> &'static BlockSpec { &SPEC }
+//! #     fn init(_: &mut InitCtx<'_>) -> Result<Self, InitError> { Ok(Double) }
+//! #     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) { let u = io.real(0); io.set_real(0, 2.0 * u) }
+//! # }
+//! let mut h = Harness::new::<Double>(&[], 0.01).unwrap();
+//! h.set_real("u", 1.5);
+//! h.step();
+//! assert_eq!(h.real("y"), 3.0);
+//! ```
+
+use crate::block::{params_with_defaults, Block, BlockSpec, DiskFiles, FileSource, InitCtx, InitError, Io, StepCtx};
+use crate::param::ParamValue;
+use crate::signal::{SignalType, Value};
+use std::path::Path;
+
+/// One block with its own signal table: `[inputs..., outputs...]`.
+pub struct Harness {
+    pub block: Box<dyn Block>,
+    pub spec: &'static BlockSpec,
+    pub signals: Vec<Value>,
+    pub input_types: Vec<SignalType>,
+    pub output_types: Vec<SignalType>,
+    inputs: Vec<usize>,
+    pub ctx: StepCtx,
+}
+
+impl Harness {
+    /// Builds `T` with `params` (defaults filled in), period `period_s`, files from the current
+    /// directory.
+    pub fn new<T: Block>(params: &[(&str, ParamValue)], period_s: f64) -> Result<Self, InitError> {
+        Self::with_files::<T>(params, period_s, Path::new("."), &DiskFiles)
+    }
+
+    pub fn with_files<T: Block>(
+        params: &[(&str, ParamValue)],
+        period_s: f64,
+        base_dir: &Path,
+        files: &dyn FileSource,
+    ) -> Result<Self, InitError> {
+        let spec = T::spec();
+        let params = params_with_defaults(spec, params);
+        let mut ctx = InitCtx::new("block", spec, period_s, &params, base_dir, files);
+        let block = T::init(&mut ctx)?;
+        let (input_types, output_types) =
+            ctx.port_types().map_err(|p| InitError::Other(format!("port `{p}` was not sized by init")))?;
+        let mut signals: Vec<Value> = input_types.iter().map(|t| t.zero()).collect();
+        signals.extend(output_types.iter().map(|t| t.zero()));
+        let inputs = (0..input_types.len()).collect();
+        let mut h = Harness {
+            block: Box::new(block),
+            spec,
+            signals,
+            input_types,
+            output_types,
+            inputs,
+            ctx: StepCtx { tick: 0, t_ns: 0, period_s },
+        };
+        h.block.reset();
+        Ok(h)
+    }
+
+    fn in_idx(&self, name: &str) -> usize {
+        self.spec.input_index(name).unwrap_or_else(|| panic!("no input `{name}` on {}", self.spec.name))
+    }
+    fn out_idx(&self, name: &str) -> usize {
+        let i = self.spec.output_index(name).unwrap_or_else(|| panic!("no output `{name}` on {}", self.spec.name));
+        self.input_types.len() + i
+    }
+
+    pub fn set(&mut self, name: &str, v: Value) {
+        let i = self.in_idx(name);
+        assert_eq!(v.signal_type(), self.input_types[i], "input `{name}` has type {}", self.input_types[i]);
+        self.signals[i] = v;
+    }
+    pub fn set_real(&mut self, name: &str, x: f64) {
+        self.set(name, Value::Real(x));
+    }
+    pub fn set_bool(&mut self, name: &str, b: bool) {
+        self.set(name, Value::Bool(b));
+    }
+    pub fn set_int(&mut self, name: &str, i: i64) {
+        self.set(name, Value::Int(i));
+    }
+    pub fn set_vector(&mut self, name: &str, v: &[f64]) {
+        self.set(name, Value::Vector(nalgebra::DVector::from_column_slice(v)));
+    }
+
+    /// Steps the block once (then its `update`), and advances the tick.
+    pub fn step(&mut self) {
+        let n_in = self.input_types.len();
+        let end = self.signals.len();
+        {
+            let mut io = Io::new(&mut self.signals, n_in, end, &self.inputs);
+            self.block.step(&self.ctx, &mut io);
+            self.block.update(&self.ctx, &io);
+        }
+        self.ctx.tick += 1;
+        self.ctx.t_ns += (self.ctx.period_s * 1e9).round() as u64;
+    }
+
+    pub fn output(&self, name: &str) -> &Value {
+        &self.signals[self.out_idx(name)]
+    }
+    pub fn real(&self, name: &str) -> f64 {
+        self.output(name).as_real()
+    }
+    pub fn boolean(&self, name: &str) -> bool {
+        self.output(name).as_bool()
+    }
+    pub fn int(&self, name: &str) -> i64 {
+        self.output(name).as_int()
+    }
+    pub fn vector(&self, name: &str) -> &[f64] {
+        self.output(name).as_slice()
+    }
+}

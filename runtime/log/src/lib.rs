@@ -1,0 +1,1 @@
+//! rexy-log (to be written).

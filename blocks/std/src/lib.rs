@@ -1,1 +1,4 @@
-//! rexy-std (to be written).
+//! (to be written).
+
+/// Registers this crate's block types.
+pub fn register(_r: &mut rexy_runtime::Registry) {}

@@ -1,1 +1,27 @@
-//! rexy-log (to be written).
+//! # rexy-log
+//!
+//! Records every signal of a rexy run to an MCAP file, and reads such logs back. The layout is
+//! fixed by the project's interface: one channel per block `/{task}/{block}` (`json` messages,
+//! `jsonschema` schema `rexy.{TYPE}`), one message per execution, log time = the tick's nominal
+//! time; a timing channel per task (`/rexy/{task}/timing`); the diagram's TOML (metadata
+//! `rexy.diagram`) and every file it loaded (attachments), so a log alone can be replayed.
+//! Blocks with a scene extension add Foxglove `FrameTransform` and `SceneUpdate` messages.
+//!
+//! - [`recorder`]: [`McapRecorder`], the executive's [`rexy_runtime::record::RunRecorder`]:
+//!   tasks copy their ticks into pre-allocated samples passed over a lock-free queue; a logger
+//!   thread encodes and writes.
+//! - [`reader`]: [`LogFile`], reading a finished or unfinished log (channels, messages,
+//!   metadata, recorded files) for `rexy replay`.
+//! - [`json`], [`foxglove`]: the encoders.
+//!
+//! This crate knows nothing of particular blocks and nothing of the command line.
+
+pub mod error;
+pub mod foxglove;
+pub mod json;
+pub mod reader;
+pub mod recorder;
+
+pub use error::LogError;
+pub use reader::{LogFile, RecordedFiles};
+pub use recorder::{LogOptions, McapRecorder};

@@ -1,0 +1,191 @@
+//! Lean JSON writing into reused byte buffers: numbers through `ryu` / `itoa`, strings escaped,
+//! and the JSON Schema of a block's outputs. No `serde_json::Value` trees on the logging path.
+//!
+//! JSON has no NaN or infinity: a non-finite real is written as `null`, and every real in a
+//! `rexy.*` schema is typed `["number", "null"]` so such messages stay valid.
+
+use rexy_runtime::SignalType;
+
+/// Appends `x` as the shortest JSON number that reads back to the same `f64`, or `null`.
+#[inline]
+pub fn push_f64(buf: &mut Vec<u8>, x: f64) {
+    if x.is_finite() {
+        let mut b = ryu::Buffer::new();
+        buf.extend_from_slice(b.format_finite(x).as_bytes());
+    } else {
+        buf.extend_from_slice(b"null");
+    }
+}
+
+/// Appends a finite-or-zero number: for Foxglove's well-known schemas, which allow no null.
+#[inline]
+pub fn push_f64_or_zero(buf: &mut Vec<u8>, x: f64) {
+    push_f64(buf, if x.is_finite() { x } else { 0.0 });
+}
+
+#[inline]
+pub fn push_i64(buf: &mut Vec<u8>, x: i64) {
+    let mut b = itoa::Buffer::new();
+    buf.extend_from_slice(b.format(x).as_bytes());
+}
+
+#[inline]
+pub fn push_u64(buf: &mut Vec<u8>, x: u64) {
+    let mut b = itoa::Buffer::new();
+    buf.extend_from_slice(b.format(x).as_bytes());
+}
+
+/// Appends `s` as a JSON string (quoted, escaped).
+pub fn push_str(buf: &mut Vec<u8>, s: &str) {
+    buf.push(b'"');
+    for c in s.chars() {
+        match c {
+            '"' => buf.extend_from_slice(b"\\\""),
+            '\\' => buf.extend_from_slice(b"\\\\"),
+            '\n' => buf.extend_from_slice(b"\\n"),
+            '\r' => buf.extend_from_slice(b"\\r"),
+            '\t' => buf.extend_from_slice(b"\\t"),
+            c if (c as u32) < 0x20 => {
+                buf.extend_from_slice(format!("\\u{:04x}", c as u32).as_bytes());
+            }
+            c => {
+                let mut tmp = [0u8; 4];
+                buf.extend_from_slice(c.encode_utf8(&mut tmp).as_bytes());
+            }
+        }
+    }
+    buf.push(b'"');
+}
+
+/// Appends `"key":`.
+#[inline]
+pub fn push_key(buf: &mut Vec<u8>, key: &str) {
+    push_str(buf, key);
+    buf.push(b':');
+}
+
+/// Appends `{"sec":S,"nsec":N}` for a time in nanoseconds.
+pub fn push_time(buf: &mut Vec<u8>, t_ns: u64) {
+    buf.extend_from_slice(b"{\"sec\":");
+    push_u64(buf, t_ns / 1_000_000_000);
+    buf.extend_from_slice(b",\"nsec\":");
+    push_u64(buf, t_ns % 1_000_000_000);
+    buf.push(b'}');
+}
+
+/// One output port as a schema sees it.
+pub struct PortSchema<'a> {
+    pub name: &'a str,
+    pub ty: SignalType,
+    /// Description (doc and unit), may be empty.
+    pub description: String,
+}
+
+const REAL: &str = r#"{"type":["number","null"]}"#;
+
+fn push_type_schema(buf: &mut Vec<u8>, ty: SignalType) {
+    match ty {
+        SignalType::Bool => buf.extend_from_slice(br#"{"type":"boolean""#),
+        SignalType::Int => buf.extend_from_slice(br#"{"type":"integer""#),
+        SignalType::Real => buf.extend_from_slice(br#"{"type":["number","null"]"#),
+        SignalType::Vector(n) => {
+            buf.extend_from_slice(br#"{"type":"array","items":"#);
+            buf.extend_from_slice(REAL.as_bytes());
+            push_len(buf, n);
+        }
+        SignalType::Matrix(r, c) => {
+            buf.extend_from_slice(br#"{"type":"array","items":{"type":"array","items":"#);
+            buf.extend_from_slice(REAL.as_bytes());
+            push_len(buf, c);
+            buf.push(b'}');
+            push_len(buf, r);
+        }
+    }
+}
+
+fn push_len(buf: &mut Vec<u8>, n: usize) {
+    buf.extend_from_slice(b",\"minItems\":");
+    push_u64(buf, n as u64);
+    buf.extend_from_slice(b",\"maxItems\":");
+    push_u64(buf, n as u64);
+}
+
+/// The JSON Schema of one block type's message: an object with one required property per
+/// output port.
+pub fn block_schema(title: &str, description: &str, ports: &[PortSchema<'_>]) -> Vec<u8> {
+    let mut buf = Vec::with_capacity(256);
+    buf.extend_from_slice(b"{\"title\":");
+    push_str(&mut buf, title);
+    if !description.is_empty() {
+        buf.extend_from_slice(b",\"description\":");
+        push_str(&mut buf, description);
+    }
+    buf.extend_from_slice(b",\"type\":\"object\",\"properties\":{");
+    for (i, p) in ports.iter().enumerate() {
+        if i > 0 {
+            buf.push(b',');
+        }
+        push_key(&mut buf, p.name);
+        push_type_schema(&mut buf, p.ty);
+        if !p.description.is_empty() {
+            buf.extend_from_slice(b",\"description\":");
+            push_str(&mut buf, &p.description);
+        }
+        buf.push(b'}');
+    }
+    buf.extend_from_slice(b"},\"required\":[");
+    for (i, p) in ports.iter().enumerate() {
+        if i > 0 {
+            buf.push(b',');
+        }
+        push_str(&mut buf, p.name);
+    }
+    buf.extend_from_slice(b"],\"additionalProperties\":false}");
+    buf
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_round_trip_and_non_finite_is_null() {
+        for x in [0.0, -0.0, 1.0, 0.1, 1e-300, -2.5e17, f64::MAX, f64::MIN_POSITIVE, 5e-324] {
+            let mut b = Vec::new();
+            push_f64(&mut b, x);
+            let back: f64 = serde_json::from_slice(&b).unwrap();
+            assert_eq!(back.to_bits(), x.to_bits(), "{}", String::from_utf8_lossy(&b));
+        }
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut b = Vec::new();
+            push_f64(&mut b, x);
+            assert_eq!(b, b"null");
+        }
+    }
+
+    #[test]
+    fn strings_are_escaped() {
+        let mut b = Vec::new();
+        push_str(&mut b, "a\"b\\c\n\u{1}é");
+        let back: String = serde_json::from_slice(&b).unwrap();
+        assert_eq!(back, "a\"b\\c\n\u{1}é");
+    }
+
+    #[test]
+    fn schema_is_valid_json_with_sizes() {
+        let ports = [
+            PortSchema { name: "y", ty: SignalType::Real, description: "out [m]".into() },
+            PortSchema { name: "Q", ty: SignalType::Vector(3), description: String::new() },
+            PortSchema { name: "T", ty: SignalType::Matrix(4, 2), description: String::new() },
+            PortSchema { name: "OK", ty: SignalType::Bool, description: String::new() },
+            PortSchema { name: "iE", ty: SignalType::Int, description: String::new() },
+        ];
+        let s: serde_json::Value = serde_json::from_slice(&block_schema("rexy.X", "", &ports)).unwrap();
+        assert_eq!(s["type"], "object");
+        assert_eq!(s["properties"]["Q"]["maxItems"], 3);
+        assert_eq!(s["properties"]["T"]["maxItems"], 4);
+        assert_eq!(s["properties"]["T"]["items"]["maxItems"], 2);
+        assert_eq!(s["properties"]["OK"]["type"], "boolean");
+        assert_eq!(s["required"].as_array().unwrap().len(), 5);
+    }
+}

@@ -1,0 +1,140 @@
+//! A synthetic plan for recorder tests: tasks of blocks with every kind of output, driven by
+//! hand (no executive), plus a scene extension drawing frames and a cylinder.
+#![allow(dead_code)]
+
+use nalgebra::{DMatrix, DVector};
+use rexy_runtime::block::LoadedFile;
+use rexy_runtime::diagram::{BlockInstance, Plan, TaskPlan};
+use rexy_runtime::record::TickInfo;
+use rexy_runtime::scene::SceneItem;
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, SignalType, StepCtx, Value};
+use std::path::PathBuf;
+
+pub struct Probe;
+
+pub static SPEC: BlockSpec = BlockSpec {
+    name: "PROBE",
+    summary: "Test block with every kind of output.",
+    doc: "",
+    inputs: &[],
+    outputs: &[
+        PortSpec::real("y", "a real").unit("m"),
+        PortSpec::vector("Q", "3", "a vector"),
+        PortSpec::matrix("T_eb", "4x4", "a matrix"),
+        PortSpec::boolean("ACTIVE", "a boolean"),
+        PortSpec::int("iE", "an integer"),
+    ],
+    params: &[],
+};
+
+impl Block for Probe {
+    fn spec() -> &'static BlockSpec {
+        &SPEC
+    }
+    fn init(_ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Ok(Probe)
+    }
+    fn step(&mut self, _ctx: &StepCtx, _io: &mut Io<'_>) {}
+}
+
+pub const OUTPUTS: [SignalType; 5] =
+    [SignalType::Real, SignalType::Vector(3), SignalType::Matrix(4, 4), SignalType::Bool, SignalType::Int];
+
+/// Frames base -> link{i} from `Q`, and one cylinder.
+pub fn probe_scene(block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
+    let q = outputs[1].as_slice();
+    for (i, x) in q.iter().enumerate() {
+        out.push(SceneItem::Frame {
+            parent: "base".into(),
+            child: format!("{block}_link{i}"),
+            translation: [*x, 0.0, 0.1 * i as f64],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+        });
+    }
+    out.push(SceneItem::Cylinder {
+        id: "obstacle0".into(),
+        frame: "base".into(),
+        center: [0.5, 0.0, 0.0],
+        rotation: [0.0, 0.0, 0.0, 1.0],
+        diameter: 0.2,
+        height: 2.0,
+        color: [1.0, 0.2, 0.2, 0.6],
+    });
+}
+
+/// A plan of tasks `(name, period_ns, blocks)`; block `j` of each task is `b{j}`.
+pub fn plan(tasks: &[(&str, u64, usize)], with_scene: bool) -> Plan {
+    let mut tps = Vec::new();
+    for (name, period_ns, nblocks) in tasks {
+        let mut blocks = Vec::new();
+        let mut signals = Vec::new();
+        for j in 0..*nblocks {
+            let start = signals.len();
+            for t in OUTPUTS {
+                signals.push(t.zero());
+            }
+            blocks.push(BlockInstance {
+                name: format!("b{j}"),
+                spec: &SPEC,
+                block: Box::new(Probe),
+                outputs: start..signals.len(),
+                output_types: OUTPUTS.to_vec(),
+                input_types: vec![],
+                inputs: vec![],
+                scene: if with_scene && j == 0 { Some(probe_scene) } else { None },
+                line: j + 1,
+            });
+        }
+        tps.push(TaskPlan {
+            name: name.to_string(),
+            factor: 1,
+            period_ns: *period_ns,
+            priority: 50,
+            offset_ns: 0,
+            blocks,
+            signals,
+        });
+    }
+    Plan {
+        path: PathBuf::from("synthetic.toml"),
+        text: "# synthetic\n[tasks.fast]\nfactor = 1\n".into(),
+        tick_ns: tasks.first().map(|t| t.1).unwrap_or(1_000_000),
+        tasks: tps,
+        files: vec![LoadedFile {
+            name: "robot/dh.csv".into(),
+            path: PathBuf::from("/robots/robot/dh.csv"),
+            contents: b"d,a,alpha\n0.3,0,1.5707963267948966\n".to_vec(),
+        }],
+        warnings: vec![],
+    }
+}
+
+/// Deterministic, changing values for tick `k` of a block `j` (some non-finite).
+pub fn fill(signals: &mut [Value], k: u64) {
+    for (i, v) in signals.iter_mut().enumerate() {
+        let x = (k as f64) * 0.001 + i as f64 * 0.1;
+        match v {
+            Value::Real(r) => *r = if k % 97 == 5 { f64::NAN } else { x.sin() },
+            Value::Vector(q) => {
+                for (n, e) in q.iter_mut().enumerate() {
+                    *e = x + n as f64 / 3.0;
+                }
+            }
+            Value::Matrix(m) => {
+                for r in 0..m.nrows() {
+                    for c in 0..m.ncols() {
+                        m[(r, c)] = (r * 10 + c) as f64 + x;
+                    }
+                }
+            }
+            Value::Bool(b) => *b = k % 2 == 0,
+            Value::Int(n) => *n = k as i64 - 7,
+        }
+    }
+}
+
+pub fn tick(k: u64, period_ns: u64) -> TickInfo {
+    TickInfo { tick: k, t_ns: k * period_ns, lateness_ns: 0, exec_ns: 0, overruns: 0 }
+}
+
+pub fn unused(_: DVector<f64>, _: DMatrix<f64>) {}

@@ -1,0 +1,196 @@
+//! The recorder against its reader: contents, counts, bit-exact values, determinism, drops,
+//! scene messages, unfinished files.
+
+mod common;
+
+use rexy_log::{LogFile, LogOptions, McapRecorder};
+use rexy_runtime::record::RunRecorder;
+use rexy_runtime::stats::RunStats;
+use rexy_runtime::Value;
+use serde_json::Value as J;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn run(path: &Path, opts: &LogOptions, ticks: u64, with_scene: bool) -> Result<(), String> {
+    let plan = common::plan(&[("fast", 1_000_000, 3), ("slow", 10_000_000, 1)], with_scene);
+    let mut rec = McapRecorder::create_with(path, &plan, opts).unwrap();
+    let layouts = plan.layouts();
+    let mut trs: Vec<_> = layouts.iter().map(|l| rec.task_recorder(l)).collect();
+    let mut signals: Vec<Vec<Value>> = plan.tasks.iter().map(|t| t.signals.clone()).collect();
+    for k in 0..ticks {
+        common::fill(&mut signals[0], k);
+        trs[0].record(&common::tick(k, 1_000_000), &signals[0]);
+        if k % 10 == 0 {
+            common::fill(&mut signals[1], k / 10);
+            trs[1].record(&common::tick(k / 10, 10_000_000), &signals[1]);
+        }
+    }
+    trs[0].event(5_000_000, "block `b1` panicked: test");
+    drop(trs);
+    let stats = RunStats { mode: if opts.sim { "sim" } else { "realtime" }.into(), wall_ns: 123_456, ..Default::default() };
+    rec.finish(&stats)
+}
+
+fn by_topic(log: &LogFile) -> BTreeMap<String, Vec<(u64, J)>> {
+    let mut m: BTreeMap<String, Vec<(u64, J)>> = BTreeMap::new();
+    let stop = log
+        .for_each_message(|msg| {
+            m.entry(msg.topic.to_string()).or_default().push((msg.log_time, serde_json::from_slice(msg.data).unwrap()));
+            Ok(())
+        })
+        .unwrap();
+    assert!(stop.is_none(), "{stop:?}");
+    m
+}
+
+#[test]
+fn sim_log_holds_every_tick_bit_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.mcap");
+    run(&path, &LogOptions::sim(), 2000, false).unwrap();
+    let log = LogFile::open(&path).unwrap();
+    assert!(log.finished());
+    let (channels, stop) = log.channels().unwrap();
+    assert!(stop.is_none());
+    let get = |t: &str| channels.iter().find(|c| c.topic == t).unwrap_or_else(|| panic!("no {t}"));
+    for b in ["/fast/b0", "/fast/b1", "/fast/b2"] {
+        let c = get(b);
+        assert_eq!(c.count, 2000);
+        assert_eq!((c.message_encoding.as_str(), c.schema_encoding.as_str()), ("json", "jsonschema"));
+        assert_eq!(c.schema_name, "rexy.PROBE");
+        assert_eq!((c.first_ns, c.last_ns), (Some(0), Some(1_999_000_000)));
+    }
+    assert_eq!(get("/slow/b0").count, 200);
+    assert_eq!(get("/rexy/fast/timing").count, 2000);
+    assert_eq!(get("/rexy/slow/timing").count, 200);
+    assert_eq!(get("/rexy/events").count, 1);
+
+    // Values read back bit for bit (non-finite as null).
+    let msgs = by_topic(&log);
+    let mut expect = common::plan(&[("fast", 1_000_000, 3)], false).tasks.remove(0).signals;
+    for (k, (t, m)) in msgs["/fast/b1"].iter().enumerate() {
+        assert_eq!(*t, k as u64 * 1_000_000);
+        common::fill(&mut expect, k as u64);
+        let (y, q, tm, a, ie) = (&expect[5], &expect[6], &expect[7], &expect[8], &expect[9]);
+        match y.as_real() {
+            x if x.is_finite() => assert_eq!(m["y"].as_f64().unwrap().to_bits(), x.to_bits()),
+            _ => assert!(m["y"].is_null()),
+        }
+        for (i, x) in q.as_slice().iter().enumerate() {
+            assert_eq!(m["Q"][i].as_f64().unwrap().to_bits(), x.to_bits());
+        }
+        let Value::Matrix(mat) = tm else { panic!() };
+        for r in 0..4 {
+            for c in 0..4 {
+                assert_eq!(m["T_eb"][r][c].as_f64().unwrap().to_bits(), mat[(r, c)].to_bits(), "T_eb[{r}][{c}]");
+            }
+        }
+        assert_eq!(m["ACTIVE"].as_bool().unwrap(), a.as_bool());
+        assert_eq!(m["iE"].as_i64().unwrap(), ie.as_int());
+    }
+    let timing = &msgs["/rexy/fast/timing"][3].1;
+    assert_eq!(timing["tick"], 3);
+    assert_eq!(timing["dropped"], 0);
+    assert_eq!(msgs["/rexy/events"][0].1["text"], "block `b1` panicked: test");
+
+    // Self-contained: diagram, files, statistics.
+    let (dpath, toml) = log.diagram().unwrap();
+    assert_eq!(dpath, Path::new("synthetic.toml"));
+    assert!(toml.starts_with("# synthetic"));
+    let files = log.files();
+    assert_eq!(files.len(), 1);
+    assert_eq!(files[0].name, "robot/dh.csv");
+    assert!(files[0].data.starts_with(b"d,a,alpha"));
+    let stats = log.stats().unwrap();
+    assert_eq!(stats["mode"], "sim");
+    assert_eq!(stats["wall_ns"], 0, "a sim log holds no wall-clock value");
+    assert_eq!(stats["dropped"]["fast"], 0);
+    assert_eq!(log.run_mode(), Some(("sim".into(), 0)));
+}
+
+#[test]
+fn sim_logs_are_byte_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    run(&a, &LogOptions::sim(), 3000, true).unwrap();
+    run(&b, &LogOptions::sim(), 3000, true).unwrap();
+    let (a, b) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+    assert!(a.len() > 10_000);
+    assert!(a == b, "two sim runs gave different bytes");
+}
+
+#[test]
+fn realtime_log_times_are_wall_clock_and_drops_are_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rt.mcap");
+    let opts = LogOptions { start_wall_ns: Some(1_700_000_000_000_000_000), ..LogOptions::realtime() };
+    // 20 000 ticks pushed as fast as possible: the logger may fall behind; whatever it drops
+    // must be counted.
+    let r = run(&path, &opts, 20_000, false);
+    let log = LogFile::open(&path).unwrap();
+    assert!(log.finished());
+    let (channels, _) = log.channels().unwrap();
+    let fast = channels.iter().find(|c| c.topic == "/fast/b0").unwrap();
+    let stats = log.stats().unwrap();
+    let dropped = stats["dropped"]["fast"].as_u64().unwrap();
+    assert_eq!(fast.count + dropped, 20_000);
+    assert!(fast.first_ns.unwrap() >= 1_700_000_000_000_000_000);
+    assert_eq!(stats["wall_ns"], 123_456);
+    if dropped > 0 {
+        assert!(r.unwrap_err().contains("dropped"));
+    } else {
+        r.unwrap();
+    }
+}
+
+#[test]
+fn scene_extension_writes_foxglove_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("scene.mcap");
+    run(&path, &LogOptions::sim(), 2500, true).unwrap();
+    let log = LogFile::open(&path).unwrap();
+    let (channels, _) = log.channels().unwrap();
+    let frames = channels.iter().find(|c| c.topic == "/fast/b0/frames").unwrap();
+    assert_eq!(frames.schema_name, "foxglove.FrameTransform");
+    // 1 kHz decimated to 50 Hz: 125 scene calls over 2.5 s, 3 frames each.
+    assert_eq!(frames.count, 125 * 3);
+    let scene = channels.iter().find(|c| c.topic == "/fast/b0/scene").unwrap();
+    assert_eq!(scene.schema_name, "foxglove.SceneUpdate");
+    // The unchanged cylinder is re-sent once a second: t = 0, 1, 2 s.
+    assert_eq!(scene.count, 3);
+    let msgs = by_topic(&log);
+    let f = &msgs["/fast/b0/frames"][4].1;
+    assert_eq!(f["child_frame_id"], "b0_link1");
+    assert_eq!(f["timestamp"]["nsec"], 20_000_000);
+    let s = &msgs["/fast/b0/scene"][0].1;
+    assert_eq!(s["entities"][0]["cylinders"][0]["size"]["x"], 0.2);
+}
+
+#[test]
+fn dropped_recorder_still_finishes_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("d.mcap");
+    {
+        let plan = common::plan(&[("fast", 1_000_000, 1)], false);
+        let mut rec = McapRecorder::create_with(&path, &plan, &LogOptions::sim()).unwrap();
+        let mut tr = rec.task_recorder(&plan.layouts()[0]);
+        for k in 0..10 {
+            tr.record(&common::tick(k, 1_000_000), &plan.tasks[0].signals);
+        }
+    }
+    let log = LogFile::open(&path).unwrap();
+    assert!(log.finished());
+    assert_eq!(log.stats(), Some(J::Null), "no statistics without finish");
+    let (c, _) = log.channels().unwrap();
+    assert_eq!(c.iter().find(|c| c.topic == "/fast/b0").unwrap().count, 10);
+    assert_eq!(log.meta("rexy.stats").unwrap()["complete"], "false");
+}
+
+#[test]
+fn not_an_mcap_file_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("x.mcap");
+    std::fs::write(&path, "hello").unwrap();
+    let e = LogFile::open(&path).err().unwrap().to_string();
+    assert!(e.contains("not an MCAP file"), "{e}");
+}

@@ -45,3 +45,71 @@ impl Reader {
         fresh
     }
 }
+
+use crate::block::{Block, BlockSpec, InitCtx, InitError, Io, Kind, PortSpec, StepCtx};
+
+/// Spec of the `Outport` block: sends its input to every `Inport` of the same name.
+pub static OUTPORT_SPEC: BlockSpec = BlockSpec {
+    name: "Outport",
+    summary: "Publishes its input to the Inports of the same name in other tasks.",
+    doc: "An `Outport` named N in one task and an `Inport` named N in another form a hand-off \
+(REXYGEN pairs Outport and Inport blocks by name the same way). Every tick of the writing task \
+the Outport publishes its input through a wait-free triple buffer; it never waits. Its input may \
+be of any type; the Inport takes the same type.",
+    inputs: &[PortSpec::new("u", Kind::Real, "the value to publish (any type)").required()],
+    outputs: &[],
+    params: &[],
+};
+
+/// Spec of the `Inport` block: the newest value its Outport published.
+pub static INPORT_SPEC: BlockSpec = BlockSpec {
+    name: "Inport",
+    summary: "Reads the newest value published by the Outport of the same name in another task.",
+    doc: "At each tick of the reading task the Inport outputs the newest value published by a \
+tick of the writing task that completed before this tick started; zero (false, 0, zero vector) \
+until the first publication. It never waits and never allocates. In simulated time, tasks \
+released at the same instant run in priority order (highest first), so a faster, higher-priority \
+reader sees the value published by the writer's previous tick.",
+    inputs: &[],
+    outputs: &[PortSpec::new("y", Kind::Real, "the newest published value (the Outport input's type)")],
+    params: &[],
+};
+
+/// The writing side of a hand-off as a block.
+pub struct OutportBlock {
+    pub writers: Vec<Writer>,
+}
+
+/// The reading side of a hand-off as a block.
+pub struct InportBlock {
+    pub reader: Reader,
+}
+
+impl Block for OutportBlock {
+    fn spec() -> &'static BlockSpec {
+        &OUTPORT_SPEC
+    }
+    fn init(_ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Err(InitError::Other("Outport blocks are built by the diagram loader".into()))
+    }
+    fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
+        let v = io.input(0);
+        for w in &mut self.writers {
+            w.publish(v);
+        }
+    }
+}
+
+impl Block for InportBlock {
+    fn spec() -> &'static BlockSpec {
+        &INPORT_SPEC
+    }
+    fn init(_ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Err(InitError::Other("Inport blocks are built by the diagram loader".into()))
+    }
+    fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
+        if let Some(y) = io.output_mut(0) {
+            self.reader.read_into(y);
+        }
+    }
+}

@@ -18,6 +18,7 @@
 
 pub mod block;
 pub mod diagram;
+pub mod docs;
 pub mod error;
 pub mod exec;
 pub mod handoff;

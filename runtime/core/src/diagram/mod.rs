@@ -79,3 +79,9 @@ impl Plan {
         self.tasks.iter().map(TaskPlan::layout).collect()
     }
 }
+
+pub mod build;
+pub mod format;
+pub mod order;
+
+pub use build::{load_file, load_str};

@@ -1,0 +1,710 @@
+//! From TOML text to a [`Plan`]: parse, validate every name, parameter, type and connection,
+//! build the blocks, order them, lay out each task's signal table and wire the hand-offs.
+//!
+//! Every error points at the offending spot as `FILE:LINE:COL` and, for a misspelt name,
+//! suggests the closest valid one.
+
+use super::format::{BlockSection, DiagramFile, LinkSection, TaskSection};
+use super::order::execution_order;
+use super::{BlockInstance, Plan, TaskPlan};
+use crate::block::{Block, BlockSpec, DiskFiles, FileSource, InitCtx, InitError, LoadedFile, PortDefault};
+use crate::error::{line_col, LoadError};
+use crate::handoff::{self, InportBlock, OutportBlock, Reader, Writer, INPORT_SPEC, OUTPORT_SPEC};
+use crate::param::{ParamDefault, ParamKind, ParamSpec, ParamValue};
+use crate::registry::{closest, Registry};
+use crate::scene::SceneFn;
+use crate::signal::{SignalType, Value};
+use std::collections::{BTreeMap, HashMap};
+use std::ops::Range;
+use std::path::Path;
+use toml::Spanned;
+
+/// Loads and validates a diagram file; block files are read from disk relative to it.
+pub fn load_file(path: &Path, registry: &Registry) -> Result<Plan, LoadError> {
+    let text = std::fs::read_to_string(path).map_err(|e| LoadError {
+        file: path.to_path_buf(),
+        line: 0,
+        col: 0,
+        msg: format!("cannot read the diagram: {e}"),
+    })?;
+    load_str(path, &text, registry, &DiskFiles)
+}
+
+/// Loads and validates diagram `text` (reported as `path`); block files come from `files`.
+pub fn load_str(path: &Path, text: &str, registry: &Registry, files: &dyn FileSource) -> Result<Plan, LoadError> {
+    Loader { path, text, registry, files }.load()
+}
+
+enum Role {
+    Regular(Box<dyn Block>),
+    Inport,
+    Outport,
+}
+
+struct PBlock {
+    name: String,
+    span: Range<usize>,
+    spec: &'static BlockSpec,
+    role: Role,
+    in_types: Vec<Option<SignalType>>,
+    out_types: Vec<Option<SignalType>>,
+    scene: Option<SceneFn>,
+}
+
+struct PLink {
+    src: (usize, usize),
+    dst: (usize, usize),
+    span: Range<usize>,
+}
+
+struct PTask {
+    name: String,
+    factor: u64,
+    priority: Option<u8>,
+    offset_ticks: u64,
+    blocks: Vec<PBlock>,
+    links: Vec<PLink>,
+}
+
+struct Loader<'a> {
+    path: &'a Path,
+    text: &'a str,
+    registry: &'a Registry,
+    files: &'a dyn FileSource,
+}
+
+type R<T> = Result<T, LoadError>;
+
+impl Loader<'_> {
+    fn err(&self, span: Range<usize>, msg: impl Into<String>) -> LoadError {
+        let (line, col) = line_col(self.text, span.start);
+        LoadError { file: self.path.to_path_buf(), line, col, msg: msg.into() }
+    }
+
+    fn line(&self, span: &Range<usize>) -> usize {
+        line_col(self.text, span.start).0
+    }
+
+    fn load(&self) -> R<Plan> {
+        let file: DiagramFile = toml::from_str(self.text).map_err(|e| {
+            let span = e.span().unwrap_or(0..0);
+            self.err(span, format!("invalid diagram: {}", e.message().trim()))
+        })?;
+
+        let tick = &file.executive.get_ref().tick;
+        let tick_s = *tick.get_ref();
+        if !(tick_s.is_finite() && tick_s > 0.0) {
+            return Err(self.err(tick.span(), "`tick` must be a positive number of seconds, e.g. tick = 0.001"));
+        }
+        let tick_ns = (tick_s * 1e9).round();
+        if tick_ns < 1.0 || (tick_s * 1e9 - tick_ns).abs() > 1e-6 * tick_ns.max(1.0) {
+            return Err(self.err(tick.span(), "`tick` must be a whole number of nanoseconds (at least 1e-9 s)"));
+        }
+        let tick_ns = tick_ns as u64;
+        if file.tasks.is_empty() {
+            return Err(self.err(file.executive.span(), "the diagram has no task: add a [[task]] table"));
+        }
+
+        let mut files = Vec::new();
+        let mut tasks = Vec::new();
+        let mut task_names: HashMap<String, usize> = HashMap::new();
+        for t in &file.tasks {
+            let name = t.get_ref().name.get_ref();
+            if let Some(&first) = task_names.get(name) {
+                let first_line = self.line(&file.tasks[first].get_ref().name.span());
+                return Err(self.err(
+                    t.get_ref().name.span(),
+                    format!("duplicate task name `{name}` (first defined at line {first_line}); task names must be unique"),
+                ));
+            }
+            task_names.insert(name.clone(), tasks.len());
+            tasks.push(self.task(t, tick_s, tick_ns, &mut files)?);
+        }
+        for (ti, t) in file.tasks.iter().enumerate() {
+            let links = self.links(&tasks[ti], &t.get_ref().links)?;
+            tasks[ti].links = links;
+        }
+        self.resolve_handoff_types(&mut tasks)?;
+        self.check_types(&tasks)?;
+        let mut warnings = Vec::new();
+        let plans = self.finish(tasks, tick_ns, &mut warnings)?;
+        Ok(Plan { path: self.path.to_path_buf(), text: self.text.to_string(), tick_ns, tasks: plans, files, warnings })
+    }
+
+    fn task(&self, t: &Spanned<TaskSection>, tick_s: f64, tick_ns: u64, files: &mut Vec<LoadedFile>) -> R<PTask> {
+        let ts = t.get_ref();
+        let name = ts.name.get_ref();
+        if name.is_empty() || name.contains(['/', '.', ' ']) {
+            return Err(self.err(ts.name.span(), format!("invalid task name `{name}`: use letters, digits, `_` or `-`")));
+        }
+        let factor = match (&ts.factor, &ts.period) {
+            (Some(_), Some(p)) => {
+                return Err(self.err(p.span(), "give either `factor` or `period`, not both"));
+            }
+            (Some(f), None) => {
+                if *f.get_ref() < 1 {
+                    return Err(self.err(f.span(), "`factor` must be a whole number of ticks, at least 1"));
+                }
+                *f.get_ref() as u64
+            }
+            (None, Some(p)) => {
+                let period = *p.get_ref();
+                let ratio = period / tick_s;
+                let k = ratio.round();
+                if !(period.is_finite() && period > 0.0) || k < 1.0 || (ratio - k).abs() > 1e-6 {
+                    return Err(self.err(
+                        p.span(),
+                        format!(
+                            "task period {period} s is not a multiple of the tick {tick_s} s: use a multiple such as {} s, or `factor = N`",
+                            (k.max(1.0) * tick_s)
+                        ),
+                    ));
+                }
+                k as u64
+            }
+            (None, None) => 1,
+        };
+        let priority = match &ts.priority {
+            Some(p) if !(1..=99).contains(p.get_ref()) => {
+                return Err(self.err(p.span(), "`priority` must be between 1 and 99 (SCHED_FIFO; higher runs first)"));
+            }
+            Some(p) => Some(*p.get_ref() as u8),
+            None => None,
+        };
+        let offset_ticks = match &ts.offset {
+            Some(o) if *o.get_ref() < 0 => return Err(self.err(o.span(), "`offset` must be 0 or more ticks")),
+            Some(o) => *o.get_ref() as u64,
+            None => 0,
+        };
+        let period_s = factor as f64 * tick_ns as f64 * 1e-9;
+        let mut blocks: Vec<PBlock> = Vec::new();
+        for b in &ts.blocks {
+            let bname = b.get_ref().name.get_ref();
+            if let Some(first) = blocks.iter().find(|x| &x.name == bname) {
+                return Err(self.err(
+                    b.get_ref().name.span(),
+                    format!(
+                        "duplicate block name `{bname}` in task `{name}` (first defined at line {}); block names must be unique in a task",
+                        self.line(&first.span)
+                    ),
+                ));
+            }
+            blocks.push(self.block(b, name, period_s, files)?);
+        }
+        Ok(PTask { name: name.clone(), factor, priority, offset_ticks, blocks, links: Vec::new() })
+    }
+
+    fn block(&self, b: &Spanned<BlockSection>, task: &str, period_s: f64, files: &mut Vec<LoadedFile>) -> R<PBlock> {
+        let bs = b.get_ref();
+        let name = bs.name.get_ref();
+        if name.is_empty() || name.contains(['.', '/', ' ']) {
+            return Err(self.err(bs.name.span(), format!("invalid block name `{name}`: no `.`, `/` or spaces")));
+        }
+        let type_name = bs.type_name.get_ref().as_str();
+        let span = bs.name.span();
+        if type_name == "Inport" || type_name == "Outport" {
+            if let Some((k, _)) = bs.params.iter().next() {
+                return Err(self.err(k.span(), format!("{type_name} blocks take no parameters")));
+            }
+            let (spec, role, in_types, out_types) = if type_name == "Inport" {
+                (&INPORT_SPEC, Role::Inport, vec![], vec![None])
+            } else {
+                (&OUTPORT_SPEC, Role::Outport, vec![None], vec![])
+            };
+            return Ok(PBlock { name: name.clone(), span, spec, role, in_types, out_types, scene: None });
+        }
+        let Some(entry) = self.registry.get(type_name) else {
+            let hint = self.registry.closest(type_name).map(|c| format!(" (did you mean `{c}`?)")).unwrap_or_default();
+            return Err(self.err(
+                bs.type_name.span(),
+                format!("unknown block type `{type_name}`{hint}; `rexy blocks` lists the types"),
+            ));
+        };
+        let spec = entry.spec;
+        let params = self.params(bs, spec)?;
+        let dir = self.path.parent().unwrap_or(Path::new("."));
+        let mut ctx = InitCtx::new(name, spec, period_s, &params, dir, self.files);
+        let block = (entry.build)(&mut ctx).map_err(|e| self.init_error(e, bs, task))?;
+        files.extend(ctx.take_loaded());
+        let (in_types, out_types) = ctx.port_types().map_err(|p| {
+            self.err(span.clone(), format!("block type `{type_name}` did not size its port `{p}` (a bug in the block)"))
+        })?;
+        Ok(PBlock {
+            name: name.clone(),
+            span,
+            spec,
+            role: Role::Regular(block),
+            in_types: in_types.into_iter().map(Some).collect(),
+            out_types: out_types.into_iter().map(Some).collect(),
+            scene: entry.scene,
+        })
+    }
+
+    fn init_error(&self, e: InitError, bs: &BlockSection, task: &str) -> LoadError {
+        let who = format!("block `{task}.{}` ({})", bs.name.get_ref(), bs.type_name.get_ref());
+        match e {
+            InitError::Param { name, msg } => {
+                let span = bs.params.get_key_value(name.as_str()).map_or(bs.name.span(), |(_, v)| v.span());
+                self.err(span, format!("{who}: parameter `{name}`: {msg}"))
+            }
+            InitError::File { path, line, col, msg } => {
+                let (dl, _) = line_col(self.text, bs.name.span().start);
+                LoadError { file: path, line, col, msg: format!("{msg} (loaded by {who}, {}:{dl})", self.path.display()) }
+            }
+            InitError::Other(msg) => self.err(bs.name.span(), format!("{who}: {msg}")),
+        }
+    }
+
+    fn params(&self, bs: &BlockSection, spec: &'static BlockSpec) -> R<BTreeMap<String, ParamValue>> {
+        let mut out = BTreeMap::new();
+        for (k, v) in &bs.params {
+            let key = k.get_ref().as_str();
+            let Some(ps) = spec.param(key) else {
+                let hint = closest(key, spec.params.iter().map(|p| p.name))
+                    .map(|c| format!(" (did you mean `{c}`?)"))
+                    .unwrap_or_default();
+                let known = if spec.params.is_empty() {
+                    "it has no parameters".to_string()
+                } else {
+                    format!("its parameters are {}", spec.params.iter().map(|p| p.name).collect::<Vec<_>>().join(", "))
+                };
+                return Err(self.err(k.span(), format!("block type `{}` has no parameter `{key}`{hint}; {known}", spec.name)));
+            };
+            let value = convert(ps, v.get_ref()).map_err(|msg| {
+                self.err(v.span(), format!("parameter `{key}` of `{}`: {msg}", bs.name.get_ref()))
+            })?;
+            out.insert(key.to_string(), value);
+        }
+        for ps in spec.params {
+            if out.contains_key(ps.name) {
+                continue;
+            }
+            match ParamValue::from_default(ps.default) {
+                Some(v) => {
+                    out.insert(ps.name.to_string(), v);
+                }
+                None if ps.default == ParamDefault::Required => {
+                    return Err(self.err(
+                        bs.name.span(),
+                        format!(
+                            "block `{}` ({}) needs parameter `{}` ({}{}): add it to `params`",
+                            bs.name.get_ref(),
+                            spec.name,
+                            ps.name,
+                            ps.kind,
+                            if ps.unit.is_empty() { String::new() } else { format!(", {}", ps.unit) }
+                        ),
+                    ));
+                }
+                None => {}
+            }
+        }
+        Ok(out)
+    }
+
+    fn endpoint(&self, task: &PTask, s: &Spanned<String>, output: bool) -> R<(usize, usize)> {
+        let text = s.get_ref();
+        let Some((bname, pname)) = text.split_once('.') else {
+            return Err(self.err(s.span(), format!("`{text}` is not `BLOCK.port`")));
+        };
+        let Some(bi) = task.blocks.iter().position(|b| b.name == bname) else {
+            let hint =
+                closest(bname, task.blocks.iter().map(|b| b.name.as_str())).map(|c| format!(" (did you mean `{c}`?)")).unwrap_or_default();
+            return Err(self.err(s.span(), format!("no block `{bname}` in task `{}`{hint}", task.name)));
+        };
+        let b = &task.blocks[bi];
+        let (ports, other) = if output { (b.spec.outputs, b.spec.inputs) } else { (b.spec.inputs, b.spec.outputs) };
+        if let Some(pi) = ports.iter().position(|p| p.name == pname) {
+            return Ok((bi, pi));
+        }
+        let dir = if output { "output" } else { "input" };
+        if other.iter().any(|p| p.name == pname) {
+            let why = if output { "links go from an output to inputs" } else { "links go to inputs" };
+            return Err(self.err(s.span(), format!("`{pname}` is not an {dir} of `{bname}` ({}): {why}", b.spec.name)));
+        }
+        let hint = closest(pname, ports.iter().map(|p| p.name)).map(|c| format!(" (did you mean `{c}`?)")).unwrap_or_default();
+        let list = ports.iter().map(|p| p.name).collect::<Vec<_>>().join(", ");
+        Err(self.err(
+            s.span(),
+            format!("block `{bname}` ({}) has no {dir} `{pname}`{hint}; its {dir}s are: {list}", b.spec.name),
+        ))
+    }
+
+    fn links(&self, task: &PTask, links: &[Spanned<LinkSection>]) -> R<Vec<PLink>> {
+        let mut out: Vec<PLink> = Vec::new();
+        for l in links {
+            let src = self.endpoint(task, &l.get_ref().from, true)?;
+            for to in l.get_ref().to.get_ref().items() {
+                let dst = self.endpoint(task, to, false)?;
+                if let Some(first) = out.iter().find(|x| x.dst == dst) {
+                    return Err(self.err(
+                        to.span(),
+                        format!(
+                            "input `{}` is already connected (line {}); an input takes one link: remove one, or combine the signals with a block such as ADD",
+                            to.get_ref(),
+                            self.line(&first.span)
+                        ),
+                    ));
+                }
+                if dst.0 == src.0 {
+                    return Err(self.err(
+                        to.span(),
+                        format!("`{}` reads its own output: put an LPBRK (unit delay) in the loop", task.blocks[src.0].name),
+                    ));
+                }
+                out.push(PLink { src, dst, span: to.span() });
+            }
+        }
+        Ok(out)
+    }
+
+    /// Outport inputs take their source's type; Inports take their Outport's.
+    fn resolve_handoff_types(&self, tasks: &mut [PTask]) -> R<()> {
+        // One writer per hand-off name.
+        let mut outports: HashMap<&str, (usize, usize)> = HashMap::new();
+        for (ti, t) in tasks.iter().enumerate() {
+            for (bi, b) in t.blocks.iter().enumerate() {
+                if matches!(b.role, Role::Outport) {
+                    if let Some(&(t0, b0)) = outports.get(b.name.as_str()) {
+                        return Err(self.err(
+                            b.span.clone(),
+                            format!(
+                                "a second Outport `{}` (the first is in task `{}`, line {}): a hand-off has one writer",
+                                b.name,
+                                tasks[t0].name,
+                                self.line(&tasks[t0].blocks[b0].span)
+                            ),
+                        ));
+                    }
+                    outports.insert(b.name.as_str(), (ti, bi));
+                }
+            }
+        }
+        let outports: HashMap<String, (usize, usize)> = outports.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+        for t in tasks.iter() {
+            for b in &t.blocks {
+                if matches!(b.role, Role::Inport) {
+                    match outports.get(&b.name) {
+                        None => {
+                            let hint = closest(&b.name, outports.keys().map(String::as_str))
+                                .map(|c| format!(" (did you mean `{c}`?)"))
+                                .unwrap_or_default();
+                            return Err(self.err(
+                                b.span.clone(),
+                                format!("Inport `{}` has no Outport of the same name in another task{hint}", b.name),
+                            ));
+                        }
+                        Some(&(ot, _)) if tasks[ot].name == t.name => {
+                            return Err(self.err(
+                                b.span.clone(),
+                                format!("Inport `{}` and its Outport are both in task `{}`: inside a task, use a link", b.name, t.name),
+                            ));
+                        }
+                        Some(_) => {}
+                    }
+                }
+            }
+        }
+        loop {
+            let mut progress = false;
+            for ti in 0..tasks.len() {
+                for li in 0..tasks[ti].links.len() {
+                    let PLink { src, dst, .. } = tasks[ti].links[li];
+                    let t = &mut tasks[ti];
+                    if matches!(t.blocks[dst.0].role, Role::Outport) && t.blocks[dst.0].in_types[0].is_none() {
+                        if let Some(ty) = t.blocks[src.0].out_types[src.1] {
+                            t.blocks[dst.0].in_types[0] = Some(ty);
+                            progress = true;
+                        }
+                    }
+                }
+            }
+            for ti in 0..tasks.len() {
+                for bi in 0..tasks[ti].blocks.len() {
+                    let b = &tasks[ti].blocks[bi];
+                    if matches!(b.role, Role::Inport) && b.out_types[0].is_none() {
+                        let (ot, ob) = outports[&b.name];
+                        if let Some(ty) = tasks[ot].blocks[ob].in_types[0] {
+                            tasks[ti].blocks[bi].out_types[0] = Some(ty);
+                            progress = true;
+                        }
+                    }
+                }
+            }
+            if !progress {
+                break;
+            }
+        }
+        for t in tasks.iter() {
+            for b in &t.blocks {
+                let unresolved = match b.role {
+                    Role::Outport => b.in_types[0].is_none(),
+                    Role::Inport => b.out_types[0].is_none(),
+                    Role::Regular(_) => false,
+                };
+                if unresolved {
+                    return Err(self.err(
+                        b.span.clone(),
+                        format!(
+                            "the type of hand-off `{}` is unknown: connect the Outport `{}.u` to a block output",
+                            b.name, b.name
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn check_types(&self, tasks: &[PTask]) -> R<()> {
+        for t in tasks {
+            for l in &t.links {
+                let s = &t.blocks[l.src.0];
+                let d = &t.blocks[l.dst.0];
+                let (Some(st), Some(dt)) = (s.out_types[l.src.1], d.in_types[l.dst.1]) else { continue };
+                if st != dt {
+                    return Err(self.err(
+                        l.span.clone(),
+                        format!(
+                            "type mismatch: `{}.{}` is {st} but `{}.{}` expects {dt}",
+                            s.name, s.spec.outputs[l.src.1].name, d.name, d.spec.inputs[l.dst.1].name
+                        ),
+                    ));
+                }
+            }
+            for (bi, b) in t.blocks.iter().enumerate() {
+                for (pi, p) in b.spec.inputs.iter().enumerate() {
+                    let connected = t.links.iter().any(|l| l.dst == (bi, pi));
+                    if !connected && p.default == PortDefault::Required {
+                        return Err(self.err(
+                            b.span.clone(),
+                            format!(
+                                "required input `{}.{}` ({}) is not connected: add a [[task.link]] with to = \"{}.{}\"",
+                                b.name, p.name, b.spec.name, b.name, p.name
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(&self, tasks: Vec<PTask>, tick_ns: u64, warnings: &mut Vec<String>) -> R<Vec<TaskPlan>> {
+        // Hand-off channels, created before any block moves.
+        let mut writers: HashMap<(usize, usize), Vec<Writer>> = HashMap::new();
+        let mut readers: HashMap<(usize, usize), Reader> = HashMap::new();
+        for (ti, t) in tasks.iter().enumerate() {
+            for (bi, b) in t.blocks.iter().enumerate() {
+                if !matches!(b.role, Role::Outport) {
+                    continue;
+                }
+                let ty = b.in_types[0].unwrap_or(SignalType::Real);
+                let mut ws = Vec::new();
+                for (tj, u) in tasks.iter().enumerate() {
+                    for (bj, c) in u.blocks.iter().enumerate() {
+                        if matches!(c.role, Role::Inport) && c.name == b.name {
+                            let (w, r) = handoff::channel(&ty.zero());
+                            ws.push(w);
+                            readers.insert((tj, bj), r);
+                        }
+                    }
+                }
+                if ws.is_empty() {
+                    warnings.push(format!(
+                        "{}:{}: Outport `{}` in task `{}` has no Inport of the same name: nobody reads it",
+                        self.path.display(),
+                        self.line(&b.span),
+                        b.name,
+                        t.name
+                    ));
+                }
+                writers.insert((ti, bi), ws);
+            }
+        }
+
+        // Default priorities: the fastest task 90, then 80, 70, ... (at least 10).
+        let mut periods: Vec<u64> = tasks.iter().map(|t| t.factor).collect();
+        periods.sort_unstable();
+        periods.dedup();
+
+        let mut plans = Vec::new();
+        for (ti, t) in tasks.into_iter().enumerate() {
+            let names: Vec<&str> = t.blocks.iter().map(|b| b.name.as_str()).collect();
+            let edges: Vec<(usize, usize)> = t
+                .links
+                .iter()
+                .filter(|l| t.blocks[l.dst.0].spec.inputs[l.dst.1].feedthrough)
+                .map(|l| (l.src.0, l.dst.0))
+                .collect();
+            let order = execution_order(&names, &edges).map_err(|cycle| {
+                let mut path: Vec<&str> = cycle.iter().map(|&i| names[i]).collect();
+                path.push(names[cycle[0]]);
+                self.err(
+                    t.blocks[cycle[0]].span.clone(),
+                    format!(
+                        "algebraic loop in task `{}`: {}; break it with an LPBRK block (a unit delay)",
+                        t.name,
+                        path.join(" -> ")
+                    ),
+                )
+            })?;
+
+            // Signal table: outputs in execution order, then constants for open inputs.
+            let mut first_out = vec![0usize; t.blocks.len()];
+            let mut signals: Vec<Value> = Vec::new();
+            for &bi in &order {
+                first_out[bi] = signals.len();
+                for ty in &t.blocks[bi].out_types {
+                    signals.push(ty.unwrap_or(SignalType::Real).zero());
+                }
+            }
+            let mut inputs: Vec<Vec<usize>> = vec![Vec::new(); t.blocks.len()];
+            for (bi, b) in t.blocks.iter().enumerate() {
+                for (pi, p) in b.spec.inputs.iter().enumerate() {
+                    let slot = match t.links.iter().find(|l| l.dst == (bi, pi)) {
+                        Some(l) => first_out[l.src.0] + l.src.1,
+                        None => {
+                            let ty = b.in_types[pi].unwrap_or(SignalType::Real);
+                            signals.push(default_value(ty, p.default));
+                            signals.len() - 1
+                        }
+                    };
+                    inputs[bi].push(slot);
+                }
+            }
+            let period_ns = t.factor * tick_ns;
+            let rank = periods.iter().position(|&f| f == t.factor).unwrap_or(0) as i64;
+            let priority = t.priority.unwrap_or((90 - 10 * rank).max(10) as u8);
+            let mut slots: Vec<Option<PBlock>> = t.blocks.into_iter().map(Some).collect();
+            let mut blocks = Vec::with_capacity(order.len());
+            for &bi in &order {
+                let Some(b) = slots[bi].take() else { continue };
+                let line = self.line(&b.span);
+                let block: Box<dyn Block> = match b.role {
+                    Role::Regular(block) => block,
+                    Role::Outport => Box::new(OutportBlock { writers: writers.remove(&(ti, bi)).unwrap_or_default() }),
+                    Role::Inport => match readers.remove(&(ti, bi)) {
+                        Some(reader) => Box::new(InportBlock { reader }),
+                        None => return Err(self.err(b.span.clone(), format!("Inport `{}` has no Outport", b.name))),
+                    },
+                };
+                let n_out = b.out_types.len();
+                blocks.push(BlockInstance {
+                    name: b.name,
+                    spec: b.spec,
+                    block,
+                    outputs: first_out[bi]..first_out[bi] + n_out,
+                    output_types: b.out_types.iter().map(|t| t.unwrap_or(SignalType::Real)).collect(),
+                    input_types: b.in_types.iter().map(|t| t.unwrap_or(SignalType::Real)).collect(),
+                    inputs: std::mem::take(&mut inputs[bi]),
+                    scene: b.scene,
+                    line,
+                });
+            }
+            plans.push(TaskPlan {
+                name: t.name,
+                factor: t.factor,
+                period_ns,
+                priority,
+                offset_ns: t.offset_ticks * tick_ns,
+                blocks,
+                signals,
+            });
+        }
+        Ok(plans)
+    }
+}
+
+fn default_value(ty: SignalType, d: PortDefault) -> Value {
+    match (ty, d) {
+        (SignalType::Bool, PortDefault::Bool(b)) => Value::Bool(b),
+        (SignalType::Int, PortDefault::Int(i)) => Value::Int(i),
+        (SignalType::Real, PortDefault::Real(x)) => Value::Real(x),
+        (SignalType::Real, PortDefault::Int(i)) => Value::Real(i as f64),
+        (SignalType::Vector(n), PortDefault::Real(x)) => Value::Vector(nalgebra::DVector::from_element(n, x)),
+        _ => ty.zero(),
+    }
+}
+
+/// Converts a TOML value to a parameter of the spec's kind, with its bounds checked.
+fn convert(ps: &ParamSpec, v: &toml::Value) -> Result<ParamValue, String> {
+    use toml::Value as T;
+    let real = |v: &T| -> Option<f64> {
+        match v {
+            T::Float(x) => Some(*x),
+            T::Integer(i) => Some(*i as f64),
+            _ => None,
+        }
+    };
+    let bounds = |x: f64| -> Result<(), String> {
+        if !x.is_finite() {
+            return Err("must be a finite number".into());
+        }
+        if let Some(lo) = ps.min {
+            if x < lo {
+                return Err(format!("{x} is below the minimum {lo}"));
+            }
+        }
+        if let Some(hi) = ps.max {
+            if x > hi {
+                return Err(format!("{x} is above the maximum {hi}"));
+            }
+        }
+        Ok(())
+    };
+    let found = v.type_str();
+    let want = |w: &str| format!("expected {w}, found {found}");
+    Ok(match ps.kind {
+        ParamKind::Bool => ParamValue::Bool(v.as_bool().ok_or_else(|| want("a boolean (true or false)"))?),
+        ParamKind::Int => {
+            let i = v.as_integer().ok_or_else(|| want("an integer"))?;
+            bounds(i as f64)?;
+            ParamValue::Int(i)
+        }
+        ParamKind::Real => {
+            let x = real(v).ok_or_else(|| want("a number"))?;
+            bounds(x)?;
+            ParamValue::Real(x)
+        }
+        ParamKind::Str | ParamKind::File => ParamValue::Str(v.as_str().ok_or_else(|| want("a string"))?.to_string()),
+        ParamKind::Choice(choices) => {
+            let s = v.as_str().ok_or_else(|| want(&format!("one of {}", choices.join(", "))))?;
+            if !choices.contains(&s) {
+                let hint = closest(s, choices.iter().copied()).map(|c| format!(" (did you mean `{c}`?)")).unwrap_or_default();
+                return Err(format!("`{s}` is not one of {}{hint}", choices.join(", ")));
+            }
+            ParamValue::Str(s.to_string())
+        }
+        ParamKind::RealVec => {
+            let arr = v.as_array().ok_or_else(|| want("a list of numbers, e.g. [1.0, 2.0]"))?;
+            let mut out = Vec::with_capacity(arr.len());
+            for (i, x) in arr.iter().enumerate() {
+                let x = real(x).ok_or_else(|| format!("element {i} is a {}, expected a number", x.type_str()))?;
+                bounds(x).map_err(|e| format!("element {i}: {e}"))?;
+                out.push(x);
+            }
+            ParamValue::RealVec(out)
+        }
+        ParamKind::RealMatrix => {
+            let rows = v.as_array().ok_or_else(|| want("a list of rows, e.g. [[1.0, 0.0], [0.0, 1.0]]"))?;
+            let mut out: Vec<Vec<f64>> = Vec::with_capacity(rows.len());
+            for (r, row) in rows.iter().enumerate() {
+                let row = row.as_array().ok_or_else(|| format!("row {r} is not a list of numbers"))?;
+                let mut vals = Vec::with_capacity(row.len());
+                for (c, x) in row.iter().enumerate() {
+                    let x = real(x).ok_or_else(|| format!("element [{r}][{c}] is not a number"))?;
+                    bounds(x).map_err(|e| format!("element [{r}][{c}]: {e}"))?;
+                    vals.push(x);
+                }
+                if let Some(first) = out.first() {
+                    if first.len() != vals.len() {
+                        return Err(format!("row {r} has {} elements, row 0 has {}", vals.len(), first.len()));
+                    }
+                }
+                out.push(vals);
+            }
+            ParamValue::RealMatrix(out)
+        }
+    })
+}

@@ -1,0 +1,101 @@
+//! The TOML diagram format, as serde types that keep every value's position in the file.
+//!
+//! See `docs/diagram-format.md` for the reference. In short:
+//!
+//! ```toml
+//! [executive]
+//! tick = 0.001                 # base tick, seconds
+//!
+//! [[task]]
+//! name = "fast"
+//! factor = 1                   # period = factor * tick (or `period = 0.001`)
+//! priority = 90                # SCHED_FIFO priority 1..99, higher first (optional)
+//! offset = 0                   # first release after `offset` ticks (optional)
+//!
+//!   [[task.block]]
+//!   name = "CNR_u"
+//!   type = "CNR"
+//!   params = { ycn = 2.0 }
+//!
+//!   [[task.link]]
+//!   from = "CNR_u.y"
+//!   to = "INTEG.u"             # or a list: to = ["A.u", "B.u"]
+//! ```
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use toml::Spanned;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiagramFile {
+    pub executive: Spanned<ExecutiveSection>,
+    #[serde(default, rename = "task")]
+    pub tasks: Vec<Spanned<TaskSection>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExecutiveSection {
+    /// Base tick in seconds.
+    pub tick: Spanned<f64>,
+    /// Free text shown by `rexy check`.
+    #[serde(default)]
+    pub description: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSection {
+    pub name: Spanned<String>,
+    /// Period as a multiple of the tick.
+    #[serde(default)]
+    pub factor: Option<Spanned<i64>>,
+    /// Period in seconds (must be a multiple of the tick); alternative to `factor`.
+    #[serde(default)]
+    pub period: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub priority: Option<Spanned<i64>>,
+    /// Start offset in ticks.
+    #[serde(default)]
+    pub offset: Option<Spanned<i64>>,
+    #[serde(default, rename = "block")]
+    pub blocks: Vec<Spanned<BlockSection>>,
+    #[serde(default, rename = "link")]
+    pub links: Vec<Spanned<LinkSection>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlockSection {
+    pub name: Spanned<String>,
+    #[serde(rename = "type")]
+    pub type_name: Spanned<String>,
+    #[serde(default)]
+    pub params: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSection {
+    /// `BLOCK.port` of an output.
+    pub from: Spanned<String>,
+    /// `BLOCK.port` of one input or a list of them.
+    pub to: Spanned<OneOrMany>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum OneOrMany {
+    One(Spanned<String>),
+    Many(Vec<Spanned<String>>),
+}
+
+impl OneOrMany {
+    pub fn items(&self) -> Vec<&Spanned<String>> {
+        match self {
+            OneOrMany::One(s) => vec![s],
+            OneOrMany::Many(v) => v.iter().collect(),
+        }
+    }
+}

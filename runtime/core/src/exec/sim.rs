@@ -1,0 +1,90 @@
+//! Simulated time: every task on its nominal grid in virtual time, interleaved on one thread
+//! as fast as the machine allows. At one instant, tasks run in a fixed order: highest priority
+//! first, then declaration order; hand-offs behave as in real time (a reader sees what
+//! completed writer ticks published). Two runs of the same diagram give identical results.
+
+use super::task::TaskRunner;
+use super::{ExecError, RunOptions};
+use crate::diagram::Plan;
+use crate::record::RunRecorder;
+use crate::stats::RunStats;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+/// Runs `plan` in simulated time for `opts.duration_ns` (every tick with nominal time below it).
+pub fn run_sim(plan: Plan, opts: &RunOptions, recorder: Option<Box<dyn RunRecorder>>) -> Result<RunStats, ExecError> {
+    run_sim_observed(plan, opts, recorder, &mut |_| {})
+}
+
+/// [`run_sim`], calling `progress(t_ns)` about every 1% of the run (for a progress bar).
+pub fn run_sim_observed(
+    plan: Plan,
+    opts: &RunOptions,
+    mut recorder: Option<Box<dyn RunRecorder>>,
+    progress: &mut dyn FnMut(u64),
+) -> Result<RunStats, ExecError> {
+    let duration = opts.duration_ns.ok_or(ExecError::NoDuration)?;
+    let wall = Instant::now();
+    let mut runners: Vec<TaskRunner> = plan
+        .tasks
+        .into_iter()
+        .map(|t| {
+            let rec = recorder.as_mut().map(|r| r.task_recorder(&t.layout()));
+            TaskRunner::new(t, rec)
+        })
+        .collect();
+    // Fixed order at equal instants: priority (high first), then declaration order.
+    let mut order: Vec<usize> = (0..runners.len()).collect();
+    order.sort_by_key(|&i| (std::cmp::Reverse(runners[i].plan.priority), i));
+    for r in &mut runners {
+        r.reset();
+    }
+    let mut next_tick: Vec<u64> = vec![0; runners.len()];
+    let step = (duration / 100).max(1);
+    let mut next_report = step;
+    'run: loop {
+        let mut t_min = u64::MAX;
+        for (i, r) in runners.iter().enumerate() {
+            let t = r.plan.offset_ns.saturating_add(next_tick[i].saturating_mul(r.plan.period_ns));
+            t_min = t_min.min(t);
+        }
+        if t_min >= duration {
+            break;
+        }
+        if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
+            break 'run;
+        }
+        for &i in &order {
+            let r = &mut runners[i];
+            let t = r.plan.offset_ns + next_tick[i] * r.plan.period_ns;
+            if t == t_min {
+                let k = next_tick[i];
+                r.step_blocks(k, t);
+                r.finish_tick(k, t, 0, 0);
+                next_tick[i] += 1;
+            }
+        }
+        if t_min >= next_report {
+            progress(t_min);
+            next_report = t_min + step;
+        }
+    }
+    progress(duration);
+    for r in &mut runners {
+        r.exit();
+    }
+    let mut stats = RunStats {
+        tasks: runners.iter().map(|r| r.stats.report(&r.plan.name, r.plan.period_ns)).collect(),
+        mode: "sim".into(),
+        wall_ns: wall.elapsed().as_nanos() as u64,
+        nominal_ns: duration,
+        warnings: plan.warnings,
+        faults: runners.iter().flat_map(|r| r.faults.iter().cloned()).collect(),
+    };
+    drop(runners);
+    if let Some(r) = recorder.as_mut() {
+        r.finish(&stats).map_err(ExecError::Recorder)?;
+    }
+    stats.wall_ns = wall.elapsed().as_nanos() as u64;
+    Ok(stats)
+}

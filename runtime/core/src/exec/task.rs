@@ -1,0 +1,106 @@
+//! One task's tick: step every block in execution order over the task's signal table, then
+//! run every block's `update`, then hand the signals to the recorder. This is the real-time
+//! path: it allocates nothing and takes no lock. A panicking block is contained: it is stopped
+//! (its outputs keep their last values), the fault is counted and reported.
+
+use crate::diagram::TaskPlan;
+use crate::record::{TaskRecorder, TickInfo};
+use crate::block::{Io, StepCtx};
+use crate::stats::TaskStats;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+/// A task ready to tick: its plan, its statistics, its recorder.
+pub struct TaskRunner {
+    pub plan: TaskPlan,
+    pub stats: TaskStats,
+    pub recorder: Option<Box<dyn TaskRecorder>>,
+    /// Per block: stopped after a panic.
+    faulted: Vec<bool>,
+    /// Faults contained so far (messages built off the fast path, only when one happens).
+    pub faults: Vec<String>,
+    period_s: f64,
+}
+
+impl TaskRunner {
+    pub fn new(plan: TaskPlan, recorder: Option<Box<dyn TaskRecorder>>) -> Self {
+        let n = plan.blocks.len();
+        let period_s = plan.period_ns as f64 * 1e-9;
+        Self { plan, stats: TaskStats::new(), recorder, faulted: vec![false; n], faults: Vec::new(), period_s }
+    }
+
+    /// Resets every block (before the first tick of a run).
+    pub fn reset(&mut self) {
+        for b in &mut self.plan.blocks {
+            b.block.reset();
+        }
+    }
+
+    /// Runs the blocks of one tick. Returns the number of blocks that faulted in this tick.
+    pub fn step_blocks(&mut self, tick: u64, t_ns: u64) -> usize {
+        let ctx = StepCtx { tick, t_ns, period_s: self.period_s };
+        let mut new_faults = 0;
+        let TaskPlan { blocks, signals, .. } = &mut self.plan;
+        for (i, b) in blocks.iter_mut().enumerate() {
+            if self.faulted[i] {
+                continue;
+            }
+            let mut io = Io::new(signals, b.outputs.start, b.outputs.end, &b.inputs);
+            let block = &mut b.block;
+            if catch_unwind(AssertUnwindSafe(|| block.step(&ctx, &mut io))).is_err() {
+                self.faulted[i] = true;
+                new_faults += 1;
+            }
+        }
+        for (i, b) in blocks.iter_mut().enumerate() {
+            if self.faulted[i] {
+                continue;
+            }
+            let io = Io::new(signals, b.outputs.start, b.outputs.end, &b.inputs);
+            let block = &mut b.block;
+            if catch_unwind(AssertUnwindSafe(|| block.update(&ctx, &io))).is_err() {
+                self.faulted[i] = true;
+                new_faults += 1;
+            }
+        }
+        if new_faults > 0 {
+            self.report_faults(t_ns);
+        }
+        new_faults
+    }
+
+    #[cold]
+    fn report_faults(&mut self, t_ns: u64) {
+        for (i, b) in self.plan.blocks.iter().enumerate() {
+            if self.faulted[i] && !self.faults.iter().any(|f| f.contains(&format!("`{}.{}`", self.plan.name, b.name))) {
+                let msg = format!(
+                    "block `{}.{}` ({}) panicked at t = {:.6} s and was stopped; its outputs hold their last values",
+                    self.plan.name,
+                    b.name,
+                    b.spec.name,
+                    t_ns as f64 * 1e-9
+                );
+                if let Some(r) = &mut self.recorder {
+                    r.event(t_ns, &msg);
+                }
+                self.faults.push(msg);
+            }
+        }
+    }
+
+    /// Records a finished tick in the statistics and the recorder.
+    pub fn finish_tick(&mut self, tick: u64, t_ns: u64, lateness_ns: u64, exec_ns: u64) {
+        self.stats.record(t_ns, lateness_ns, exec_ns);
+        if let Some(r) = &mut self.recorder {
+            let info = TickInfo { tick, t_ns, lateness_ns, exec_ns, overruns: self.stats.overruns };
+            r.record(&info, &self.plan.signals);
+        }
+    }
+
+    /// Runs every block's `exit`, contained like `step`.
+    pub fn exit(&mut self) {
+        for b in &mut self.plan.blocks {
+            let block = &mut b.block;
+            let _ = catch_unwind(AssertUnwindSafe(|| block.exit()));
+        }
+    }
+}

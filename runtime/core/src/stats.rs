@@ -28,8 +28,8 @@ impl TaskStats {
     pub fn record(&mut self, t_ns: u64, lateness_ns: u64, exec_ns: u64) {
         self.ticks += 1;
         self.last_t_ns = t_ns;
-        self.lateness.saturating_record(lateness_ns.clamp(1, MAX_NS));
-        self.exec.saturating_record(exec_ns.clamp(1, MAX_NS));
+        self.lateness.saturating_record(lateness_ns.min(MAX_NS));
+        self.exec.saturating_record(exec_ns.min(MAX_NS));
     }
 
     pub fn report(&self, name: &str, period_ns: u64) -> TaskReport {

@@ -334,7 +334,11 @@ impl Loader<'_> {
         let mut out: Vec<PLink> = Vec::new();
         for l in links {
             let src = self.endpoint(task, &l.get_ref().from, true)?;
-            for to in l.get_ref().to.get_ref().items() {
+            let targets = l
+                .get_ref()
+                .targets()
+                .map_err(|span| self.err(span, "`to` must be \"BLOCK.port\" or a list of them"))?;
+            for to in &targets {
                 let dst = self.endpoint(task, to, false)?;
                 if let Some(first) = out.iter().find(|x| x.dst == dst) {
                     return Err(self.err(

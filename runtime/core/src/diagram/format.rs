@@ -80,22 +80,22 @@ pub struct BlockSection {
 pub struct LinkSection {
     /// `BLOCK.port` of an output.
     pub from: Spanned<String>,
-    /// `BLOCK.port` of one input or a list of them.
-    pub to: Spanned<OneOrMany>,
+    /// `BLOCK.port` of one input, or a list of them.
+    pub to: Spanned<toml::Value>,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
-pub enum OneOrMany {
-    One(Spanned<String>),
-    Many(Vec<Spanned<String>>),
-}
-
-impl OneOrMany {
-    pub fn items(&self) -> Vec<&Spanned<String>> {
-        match self {
-            OneOrMany::One(s) => vec![s],
-            OneOrMany::Many(v) => v.iter().collect(),
+impl LinkSection {
+    /// The destinations with their positions (a list's items share the list's position).
+    /// `Err(span)` if `to` is neither a string nor a list of strings.
+    pub fn targets(&self) -> Result<Vec<Spanned<String>>, std::ops::Range<usize>> {
+        let span = self.to.span();
+        match self.to.get_ref() {
+            toml::Value::String(s) => Ok(vec![Spanned::new(span, s.clone())]),
+            toml::Value::Array(items) => items
+                .iter()
+                .map(|v| v.as_str().map(|s| Spanned::new(span.clone(), s.to_string())).ok_or(span.clone()))
+                .collect(),
+            _ => Err(span),
         }
     }
 }

@@ -102,6 +102,8 @@ fn task_loop(mut runner: TaskRunner, start: u64, duration: u64, stop: &AtomicBoo
     let period = runner.plan.period_ns;
     let offset = runner.plan.offset_ns;
     runner.reset();
+    // Number of grid points with nominal time below the duration.
+    let grid_points = if duration == u64::MAX { u64::MAX } else { duration.saturating_sub(offset).div_ceil(period) };
     let mut k: u64 = 0;
     'ticks: loop {
         let t_nom = offset.saturating_add(k.saturating_mul(period));
@@ -129,7 +131,7 @@ fn task_loop(mut runner: TaskRunner, start: u64, duration: u64, stop: &AtomicBoo
         let next = k + 1;
         let first_future = elapsed / period + 1;
         if first_future > next {
-            runner.stats.overruns += first_future - next;
+            runner.stats.overruns += first_future.min(grid_points).saturating_sub(next);
             k = first_future;
         } else {
             k = next;

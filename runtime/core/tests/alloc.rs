@@ -1,0 +1,82 @@
+//! A tick allocates nothing: blocks' steps and updates, the Inport/Outport hand-offs and the
+//! statistics, counted by a global allocator over many ticks of a loaded diagram.
+
+mod common;
+
+use rexy_runtime::block::DiskFiles;
+use rexy_runtime::diagram::load_str;
+use rexy_runtime::exec::task::TaskRunner;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn ticks_allocate_nothing() {
+    let text = "[executive]\ntick = 0.001\n\
+        [[task]]\nname = \"fast\"\n\
+        [[task.block]]\nname = \"c\"\ntype = \"TCOUNT\"\n\
+        [[task.block]]\nname = \"v\"\ntype = \"TVEC\"\nparams = { n = 6 }\n\
+        [[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = { k = 2.0 }\n\
+        [[task.block]]\nname = \"d\"\ntype = \"TDELAY\"\n\
+        [[task.block]]\nname = \"x\"\ntype = \"Outport\"\n\
+        [[task.block]]\nname = \"vv\"\ntype = \"Outport\"\n\
+        [[task.link]]\nfrom = \"c.y\"\nto = [\"g.u\", \"x.u\"]\n\
+        [[task.link]]\nfrom = \"g.y\"\nto = \"d.u\"\n\
+        [[task.link]]\nfrom = \"v.y\"\nto = \"vv.u\"\n\
+        [[task]]\nname = \"slow\"\nfactor = 10\n\
+        [[task.block]]\nname = \"x\"\ntype = \"Inport\"\n\
+        [[task.block]]\nname = \"vv\"\ntype = \"Inport\"\n\
+        [[task.block]]\nname = \"w\"\ntype = \"TVEC\"\nparams = { n = 6 }\n\
+        [[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = { k = 0.5 }\n\
+        [[task.link]]\nfrom = \"x.y\"\nto = \"g.u\"\n\
+        [[task.link]]\nfrom = \"vv.y\"\nto = \"w.v\"\n";
+    let plan = match load_str(Path::new("t.toml"), text, &common::registry(), &DiskFiles) {
+        Ok(p) => p,
+        Err(e) => panic!("{e}"),
+    };
+    let mut runners: Vec<TaskRunner> = plan.tasks.into_iter().map(|t| TaskRunner::new(t, None)).collect();
+    for r in &mut runners {
+        r.reset();
+    }
+    // Warm up once (nothing should allocate here either, but the count starts after it).
+    for r in &mut runners {
+        r.step_blocks(0, 0);
+        r.finish_tick(0, 0, 0, 0);
+    }
+    let before = ALLOCS.load(Ordering::SeqCst);
+    for k in 1..5000u64 {
+        for (i, r) in runners.iter_mut().enumerate() {
+            if i == 0 || k % 10 == 0 {
+                let t = k * 1_000_000;
+                r.step_blocks(k, t);
+                r.finish_tick(k, t, 1234, 5678);
+            }
+        }
+    }
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert_eq!(after - before, 0, "allocations during 5000 ticks");
+    // The hand-off really carried values: the slow task's gain saw the fast count.
+    let slow = &runners[1];
+    let g = slow.plan.blocks.iter().find(|b| b.name == "g").unwrap();
+    assert!(slow.plan.signals[g.outputs.start].as_real() > 2000.0);
+}

@@ -1,0 +1,302 @@
+//! Small test-only blocks and helpers shared by the runtime's integration tests.
+#![allow(dead_code)]
+
+use rexy_runtime::block::{BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx};
+use rexy_runtime::param::{ParamDefault, ParamKind, ParamSpec};
+use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
+use rexy_runtime::stats::RunStats;
+use rexy_runtime::{Block, Registry, SignalType, Value};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+pub struct TConst(f64);
+static TCONST: BlockSpec = BlockSpec {
+    name: "TCONST",
+    summary: "test constant",
+    doc: "",
+    inputs: &[],
+    outputs: &[PortSpec::real("y", "value")],
+    params: &[ParamSpec::new("value", ParamKind::Real, ParamDefault::Real(1.0), "the value")],
+};
+impl Block for TConst {
+    fn spec() -> &'static BlockSpec {
+        &TCONST
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Ok(TConst(ctx.real("value")))
+    }
+    fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
+        io.set_real(0, self.0);
+    }
+}
+
+/// y = k u, with a required parameter `k` in [-100, 100] and an optional `mode`.
+pub struct TGain(f64);
+static TGAIN: BlockSpec = BlockSpec {
+    name: "TGAIN",
+    summary: "test gain",
+    doc: "",
+    inputs: &[PortSpec::real("u", "input")],
+    outputs: &[PortSpec::real("y", "k u")],
+    params: &[
+        ParamSpec::new("k", ParamKind::Real, ParamDefault::Required, "gain").min(-100.0).max(100.0),
+        ParamSpec::new("mode", ParamKind::Choice(&["fast", "slow"]), ParamDefault::Str("fast"), "mode"),
+    ],
+};
+impl Block for TGain {
+    fn spec() -> &'static BlockSpec {
+        &TGAIN
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Ok(TGain(ctx.real("k")))
+    }
+    fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
+        let u = io.real(0);
+        io.set_real(0, self.0 * u);
+    }
+}
+
+/// y = u1 + u2; u2 is required.
+pub struct TSum;
+static TSUM: BlockSpec = BlockSpec {
+    name: "TSUM",
+    summary: "test sum",
+    doc: "",
+    inputs: &[PortSpec::real("u1", "a"), PortSpec::real("u2", "b").required()],
+    outputs: &[PortSpec::real("y", "u1 + u2")],
+    params: &[],
+};
+impl Block for TSum {
+    fn spec() -> &'static BlockSpec {
+        &TSUM
+    }
+    fn init(_: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Ok(TSum)
+    }
+    fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
+        let y = io.real(0) + io.real(1);
+        io.set_real(0, y);
+    }
+}
+
+/// Counts its ticks: y = number of steps so far (1 at the first tick).
+pub struct TCount(f64);
+static TCOUNT: BlockSpec = BlockSpec {
+    name: "TCOUNT",
+    summary: "test counter",
+    doc: "",
+    inputs: &[],
+    outputs: &[PortSpec::real("y", "steps")],
+    params: &[],
+};
+impl Block for TCount {
+    fn spec() -> &'static BlockSpec {
+        &TCOUNT
+    }
+    fn init(_: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Ok(TCount(0.0))
+    }
+    fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
+        self.0 += 1.0;
+        io.set_real(0, self.0);
+    }
+    fn reset(&mut self) {
+        self.0 = 0.0;
+    }
+}
+
+/// Unit delay: y_k = u_{k-1} (input without feedthrough, latched in `update`).
+pub struct TDelay(f64);
+static TDELAY: BlockSpec = BlockSpec {
+    name: "TDELAY",
+    summary: "test unit delay",
+    doc: "",
+    inputs: &[PortSpec::real("u", "input").no_feedthrough()],
+    outputs: &[PortSpec::real("y", "previous input")],
+    params: &[],
+};
+impl Block for TDelay {
+    fn spec() -> &'static BlockSpec {
+        &TDELAY
+    }
+    fn init(_: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Ok(TDelay(0.0))
+    }
+    fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
+        io.set_real(0, self.0);
+    }
+    fn update(&mut self, _: &StepCtx, io: &Io<'_>) {
+        self.0 = io.real(0);
+    }
+}
+
+/// Vector pass-through with size `n`: y = 2 v.
+pub struct TVec;
+static TVEC: BlockSpec = BlockSpec {
+    name: "TVEC",
+    summary: "test vector",
+    doc: "",
+    inputs: &[PortSpec::vector("v", "n", "input")],
+    outputs: &[PortSpec::vector("y", "n", "2 v")],
+    params: &[ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(3), "size").min(1.0)],
+};
+impl Block for TVec {
+    fn spec() -> &'static BlockSpec {
+        &TVEC
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let n = ctx.int("n") as usize;
+        ctx.set_input_type("v", SignalType::Vector(n));
+        ctx.set_output_type("y", SignalType::Vector(n));
+        Ok(TVec)
+    }
+    fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
+        let mut buf = [0.0; 16];
+        let v = io.vector(0);
+        let n = v.len().min(16);
+        for i in 0..n {
+            buf[i] = 2.0 * v[i];
+        }
+        io.set_vector(0, &buf[..n]);
+    }
+}
+
+/// Panics at tick `at`; y counts steps until then.
+pub struct TPanic(u64, f64);
+static TPANIC: BlockSpec = BlockSpec {
+    name: "TPANIC",
+    summary: "test panicking block",
+    doc: "",
+    inputs: &[],
+    outputs: &[PortSpec::real("y", "steps")],
+    params: &[ParamSpec::new("at", ParamKind::Int, ParamDefault::Int(5), "tick")],
+};
+impl Block for TPanic {
+    fn spec() -> &'static BlockSpec {
+        &TPANIC
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Ok(TPanic(ctx.int("at") as u64, 0.0))
+    }
+    fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
+        if ctx.tick == self.0 {
+            panic!("test block panics on purpose");
+        }
+        self.1 += 1.0;
+        io.set_real(0, self.1);
+    }
+}
+
+/// Sleeps `ms` milliseconds every `every` ticks (to provoke overruns in real time).
+pub struct TSleep(u64, u64);
+static TSLEEP: BlockSpec = BlockSpec {
+    name: "TSLEEP",
+    summary: "test sleeper",
+    doc: "",
+    inputs: &[],
+    outputs: &[],
+    params: &[
+        ParamSpec::new("ms", ParamKind::Int, ParamDefault::Int(0), "sleep"),
+        ParamSpec::new("every", ParamKind::Int, ParamDefault::Int(1), "period in ticks").min(1.0),
+    ],
+};
+impl Block for TSleep {
+    fn spec() -> &'static BlockSpec {
+        &TSLEEP
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Ok(TSleep(ctx.int("ms") as u64, ctx.int("every") as u64))
+    }
+    fn step(&mut self, ctx: &StepCtx, _: &mut Io<'_>) {
+        if ctx.tick % self.1 == self.1 - 1 {
+            std::thread::sleep(std::time::Duration::from_millis(self.0));
+        }
+    }
+}
+
+pub static EXITS: AtomicUsize = AtomicUsize::new(0);
+
+/// Reads a file of numbers, one per line; outputs their sum. A non-number is an error with
+/// line and column. Counts `exit` calls in [`EXITS`].
+pub struct TFile(f64);
+static TFILE: BlockSpec = BlockSpec {
+    name: "TFILE",
+    summary: "test file reader",
+    doc: "",
+    inputs: &[],
+    outputs: &[PortSpec::real("y", "sum")],
+    params: &[ParamSpec::new("file", ParamKind::File, ParamDefault::Required, "numbers")],
+};
+impl Block for TFile {
+    fn spec() -> &'static BlockSpec {
+        &TFILE
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let f = ctx.read_file("file")?.ok_or_else(|| InitError::param("file", "missing"))?;
+        let text = String::from_utf8_lossy(&f.contents).to_string();
+        let mut sum = 0.0;
+        for (i, line) in text.lines().enumerate() {
+            let x: f64 = line.trim().parse().map_err(|_| InitError::File {
+                path: f.path.clone(),
+                line: i + 1,
+                col: 1,
+                msg: format!("`{line}` is not a number"),
+            })?;
+            sum += x;
+        }
+        Ok(TFile(sum))
+    }
+    fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
+        io.set_real(0, self.0);
+    }
+    fn exit(&mut self) {
+        EXITS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+pub fn registry() -> Registry {
+    let mut r = Registry::new();
+    r.add::<TConst>("test").unwrap();
+    r.add::<TGain>("test").unwrap();
+    r.add::<TSum>("test").unwrap();
+    r.add::<TCount>("test").unwrap();
+    r.add::<TDelay>("test").unwrap();
+    r.add::<TVec>("test").unwrap();
+    r.add::<TPanic>("test").unwrap();
+    r.add::<TSleep>("test").unwrap();
+    r.add::<TFile>("test").unwrap();
+    r
+}
+
+/// Every recorded tick: (task, tick info, signals).
+pub type Trace = Arc<Mutex<Vec<(String, TickInfo, Vec<Value>)>>>;
+
+/// A recorder that keeps everything in memory (allocates: for tests only).
+pub struct MemRecorder {
+    pub trace: Trace,
+    pub finished: Arc<Mutex<Option<RunStats>>>,
+}
+struct MemTask {
+    name: String,
+    trace: Trace,
+}
+impl TaskRecorder for MemTask {
+    fn record(&mut self, info: &TickInfo, signals: &[Value]) {
+        self.trace.lock().unwrap().push((self.name.clone(), *info, signals.to_vec()));
+    }
+}
+impl RunRecorder for MemRecorder {
+    fn task_recorder(&mut self, layout: &TaskLayout) -> Box<dyn TaskRecorder> {
+        Box::new(MemTask { name: layout.task.clone(), trace: self.trace.clone() })
+    }
+    fn finish(&mut self, stats: &RunStats) -> Result<(), String> {
+        *self.finished.lock().unwrap() = Some(stats.clone());
+        Ok(())
+    }
+}
+
+pub fn mem_recorder() -> (Box<MemRecorder>, Trace, Arc<Mutex<Option<RunStats>>>) {
+    let trace: Trace = Arc::new(Mutex::new(Vec::new()));
+    let fin = Arc::new(Mutex::new(None));
+    (Box::new(MemRecorder { trace: trace.clone(), finished: fin.clone() }), trace, fin)
+}

@@ -1,0 +1,178 @@
+//! The executive: simulated time (grid, order at equal instants, hand-off semantics,
+//! determinism), real time (grid without drift, overruns skipped and counted, stop), and fault
+//! containment.
+
+mod common;
+
+use rexy_runtime::block::DiskFiles;
+use rexy_runtime::diagram::{load_str, Plan};
+use rexy_runtime::exec::{run_realtime, run_sim, RunOptions};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+fn load(text: &str) -> Plan {
+    match load_str(Path::new("test.toml"), text, &common::registry(), &DiskFiles) {
+        Ok(p) => p,
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// A 1 kHz task counting its ticks, handing the count to a 100 Hz task through `n`.
+const TWO_TASKS: &str = "[executive]\ntick = 0.001\n\
+    [[task]]\nname = \"fast\"\nfactor = 1\n\
+    [[task.block]]\nname = \"count\"\ntype = \"TCOUNT\"\n\
+    [[task.block]]\nname = \"n\"\ntype = \"Outport\"\n\
+    [[task.link]]\nfrom = \"count.y\"\nto = \"n.u\"\n\
+    [[task]]\nname = \"slow\"\nfactor = 10\n\
+    [[task.block]]\nname = \"n\"\ntype = \"Inport\"\n\
+    [[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = { k = 1.0 }\n\
+    [[task.link]]\nfrom = \"n.y\"\nto = \"g.u\"\n";
+
+fn sim(text: &str, seconds: f64) -> (rexy_runtime::stats::RunStats, common::Trace) {
+    let (rec, trace, fin) = common::mem_recorder();
+    let opts = RunOptions { duration_ns: Some((seconds * 1e9) as u64), ..Default::default() };
+    let stats = run_sim(load(text), &opts, Some(rec)).unwrap();
+    assert_eq!(fin.lock().unwrap().as_ref().map(|s| &s.tasks), Some(&stats.tasks), "finish() got the run's statistics");
+    (stats, trace)
+}
+
+#[test]
+fn sim_runs_every_task_on_its_grid() {
+    let (stats, trace) = sim(TWO_TASKS, 2.0);
+    assert_eq!(stats.tasks[0].ticks, 2000);
+    assert_eq!(stats.tasks[1].ticks, 200);
+    assert_eq!(stats.tasks[0].last_tick_ns, 1999 * 1_000_000);
+    assert_eq!(stats.tasks[1].last_tick_ns, 199 * 10_000_000);
+    let trace = trace.lock().unwrap();
+    for (task, info, _) in trace.iter() {
+        let period = if task == "fast" { 1_000_000 } else { 10_000_000 };
+        assert_eq!(info.t_ns, info.tick * period);
+    }
+    // log_time never decreases across the interleaved tasks.
+    assert!(trace.windows(2).all(|w| w[0].1.t_ns <= w[1].1.t_ns));
+}
+
+#[test]
+fn sim_handoff_reader_sees_completed_writer_ticks() {
+    // The fast (higher-priority) writer runs first at equal instants, so the slow reader at
+    // t = 10k ms sees the count of fast ticks 0..=10k, i.e. 10k + 1.
+    let (_, trace) = sim(TWO_TASKS, 1.0);
+    let trace = trace.lock().unwrap();
+    let slow: Vec<f64> = trace.iter().filter(|(t, ..)| t == "slow").map(|(_, _, s)| s[1].as_real()).collect();
+    for (k, y) in slow.iter().enumerate() {
+        assert_eq!(*y, (10 * k + 1) as f64, "slow tick {k}");
+    }
+    // And when the slow task has the higher priority it runs first: it sees the previous count.
+    let swapped = TWO_TASKS.replace("name = \"slow\"\nfactor = 10", "name = \"slow\"\nfactor = 10\npriority = 95");
+    let (_, trace) = sim(&swapped, 1.0);
+    let trace = trace.lock().unwrap();
+    let slow: Vec<f64> = trace.iter().filter(|(t, ..)| t == "slow").map(|(_, _, s)| s[1].as_real()).collect();
+    for (k, y) in slow.iter().enumerate() {
+        assert_eq!(*y, (10 * k) as f64, "slow tick {k} with the slow task first");
+    }
+}
+
+#[test]
+fn two_sim_runs_match_exactly() {
+    let (a, ta) = sim(TWO_TASKS, 3.0);
+    let (b, tb) = sim(TWO_TASKS, 3.0);
+    assert_eq!(a.tasks, b.tasks);
+    let (ta, tb) = (ta.lock().unwrap(), tb.lock().unwrap());
+    assert_eq!(ta.len(), tb.len());
+    assert!(ta.iter().zip(tb.iter()).all(|(x, y)| x == y));
+}
+
+#[test]
+fn offsets_shift_the_first_release() {
+    let text = TWO_TASKS.replace("factor = 10\n", "factor = 10\noffset = 3\n");
+    let (stats, trace) = sim(&text, 0.1);
+    assert_eq!(stats.tasks[1].ticks, 10);
+    let trace = trace.lock().unwrap();
+    let first_slow = trace.iter().find(|(t, ..)| t == "slow").unwrap();
+    assert_eq!(first_slow.1.t_ns, 3_000_000);
+}
+
+#[test]
+fn a_delay_feeds_back_the_previous_tick() {
+    // y = 1 + d, d = previous y: y_k = k + 1 (the loop through the delay is not algebraic).
+    let text = "[executive]\ntick = 0.01\n[[task]]\nname = \"t\"\n\
+        [[task.block]]\nname = \"one\"\ntype = \"TCONST\"\n\
+        [[task.block]]\nname = \"s\"\ntype = \"TSUM\"\n\
+        [[task.block]]\nname = \"d\"\ntype = \"TDELAY\"\n\
+        [[task.link]]\nfrom = \"one.y\"\nto = \"s.u1\"\n\
+        [[task.link]]\nfrom = \"d.y\"\nto = \"s.u2\"\n\
+        [[task.link]]\nfrom = \"s.y\"\nto = \"d.u\"\n";
+    let plan = load(text);
+    let s_slot = plan.tasks[0].blocks.iter().find(|b| b.name == "s").unwrap().outputs.start;
+    let (_, trace) = sim(text, 0.1);
+    let ys: Vec<f64> = trace.lock().unwrap().iter().map(|(_, _, sig)| sig[s_slot].as_real()).collect();
+    assert_eq!(ys, (1..=10).map(f64::from).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_panicking_block_is_contained_and_reported() {
+    let text = "[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\n\
+        [[task.block]]\nname = \"bad\"\ntype = \"TPANIC\"\nparams = { at = 5 }\n\
+        [[task.block]]\nname = \"count\"\ntype = \"TCOUNT\"\n";
+    let (stats, trace) = sim(text, 0.02);
+    assert_eq!(stats.tasks[0].ticks, 20, "the task goes on");
+    assert_eq!(stats.faults.len(), 1);
+    assert!(stats.faults[0].contains("`t.bad` (TPANIC) panicked at t = 0.005000 s"), "{}", stats.faults[0]);
+    let trace = trace.lock().unwrap();
+    let last = &trace.last().unwrap().2;
+    assert_eq!(last[0].as_real(), 5.0, "the faulted block's output holds its last value");
+    assert_eq!(last[1].as_real(), 20.0, "the other block keeps running");
+}
+
+#[test]
+fn realtime_keeps_the_grid_and_runs_exit() {
+    common::EXITS.store(0, Ordering::SeqCst);
+    let dir = std::env::temp_dir().join(format!("rexy-exec-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("n.txt"), "1\n").unwrap();
+    let text = format!("{TWO_TASKS}[[task.block]]\nname = \"f\"\ntype = \"TFILE\"\nparams = {{ file = \"n.txt\" }}\n");
+    let plan = match rexy_runtime::diagram::load_str(&dir.join("d.toml"), &text, &common::registry(), &DiskFiles) {
+        Ok(p) => p,
+        Err(e) => panic!("{e}"),
+    };
+    let opts = RunOptions { duration_ns: Some(300_000_000), realtime: false, ..Default::default() };
+    let stats = run_realtime(plan, &opts, None).unwrap();
+    let fast = &stats.tasks[0];
+    // Every grid point below the duration is either executed or counted as an overrun.
+    assert_eq!(fast.ticks + fast.overruns, 300);
+    assert_eq!(stats.tasks[1].ticks + stats.tasks[1].overruns, 30);
+    assert_eq!(fast.last_tick_ns % fast.period_ns, 0, "ticks sit on the grid");
+    assert_eq!(common::EXITS.load(Ordering::SeqCst), 1, "exit ran");
+}
+
+#[test]
+fn realtime_overruns_are_skipped_not_burst() {
+    // Every 10th tick sleeps 3.5 ms in a 1 ms task: it misses 3 grid points each time.
+    let text = "[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\n\
+        [[task.block]]\nname = \"s\"\ntype = \"TSLEEP\"\nparams = { ms = 3, every = 10 }\n";
+    let (rec, trace, _) = common::mem_recorder();
+    let opts = RunOptions { duration_ns: Some(200_000_000), realtime: false, ..Default::default() };
+    let stats = run_realtime(load(text), &opts, Some(rec)).unwrap();
+    let t = &stats.tasks[0];
+    assert!(t.overruns >= 20, "each long tick skips at least one grid point: {t:?}");
+    assert_eq!(t.ticks + t.overruns, 200, "{t:?}");
+    // Skipped, not burst: consecutive executed ticks are never released late by more than a period
+    // after a skip (the tick index jumps instead).
+    let trace = trace.lock().unwrap();
+    assert!(trace.windows(2).any(|w| w[1].1.tick > w[0].1.tick + 1), "some grid points were skipped");
+}
+
+#[test]
+fn a_stop_request_ends_the_run_cleanly() {
+    let stop = Arc::new(AtomicBool::new(false));
+    let s2 = stop.clone();
+    let t = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(150));
+        s2.store(true, Ordering::SeqCst);
+    });
+    let opts = RunOptions { duration_ns: None, stop: Some(stop), realtime: false };
+    let stats = run_realtime(load(TWO_TASKS), &opts, None).unwrap();
+    t.join().unwrap();
+    assert!(stats.tasks[0].ticks > 50 && stats.tasks[0].ticks < 2000, "{:?}", stats.tasks[0]);
+}

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The whole test suite: installs what the tests need (Debian's Orocos KDL for the kinematics
+# comparison, PyPI's mcap reader for the log checks), then runs the Rust tests and the
+# independent Python checks. CI (.ci/run) runs exactly this.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+
+# Orocos KDL (python3-pykdl is built for Debian's /usr/bin/python3).
+if ! /usr/bin/python3 -c "import PyKDL, pytest" 2>/dev/null; then
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq python3-pykdl python3-pytest liborocos-kdl-dev g++ pkg-config >/dev/null
+fi
+# The independent MCAP reader (for the python3 on PATH).
+python3 -m pip install -q --disable-pip-version-check mcap jsonschema pytest
+
+cargo build -p rexy
+export REXY_BIN="$PWD/target/debug/rexy"
+cargo test --workspace
+
+if [ -d tests/kdl ]; then /usr/bin/python3 -m pytest -q tests/kdl; fi
+if [ -d tests/log ]; then python3 -m pytest -q tests/log; fi

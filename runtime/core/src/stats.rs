@@ -12,8 +12,10 @@ const MAX_NS: u64 = 10_000_000_000;
 pub struct TaskStats {
     pub ticks: u64,
     pub overruns: u64,
-    /// Wall-clock lateness of the last tick's start against its nominal time (drift check).
+    /// Nominal time of the last executed tick.
     pub last_t_ns: u64,
+    /// When the last tick actually started, on the run's clock (nominal time + lateness).
+    pub last_start_ns: u64,
     lateness: Histogram<u64>,
     exec: Histogram<u64>,
 }
@@ -21,13 +23,14 @@ pub struct TaskStats {
 impl TaskStats {
     pub fn new() -> Self {
         let h = || Histogram::new_with_bounds(1, MAX_NS, 3).expect("static histogram bounds are valid");
-        Self { ticks: 0, overruns: 0, last_t_ns: 0, lateness: h(), exec: h() }
+        Self { ticks: 0, overruns: 0, last_t_ns: 0, last_start_ns: 0, lateness: h(), exec: h() }
     }
 
     /// Records one tick. Allocation-free: values are clamped into the histogram's range.
     pub fn record(&mut self, t_ns: u64, lateness_ns: u64, exec_ns: u64) {
         self.ticks += 1;
         self.last_t_ns = t_ns;
+        self.last_start_ns = t_ns.saturating_add(lateness_ns);
         self.lateness.saturating_record(lateness_ns.min(MAX_NS));
         self.exec.saturating_record(exec_ns.min(MAX_NS));
     }
@@ -48,6 +51,7 @@ impl TaskStats {
             lateness_ns: q(&self.lateness),
             exec_ns: q(&self.exec),
             last_tick_ns: self.last_t_ns,
+            last_start_ns: self.last_start_ns,
         }
     }
 }
@@ -74,8 +78,11 @@ pub struct TaskReport {
     pub overruns: u64,
     pub lateness_ns: Quantiles,
     pub exec_ns: Quantiles,
-    /// Nominal time of the last executed tick (an extension of interface.md).
+    /// Nominal time of the last executed tick: its grid index × the period (extension).
     pub last_tick_ns: u64,
+    /// When the last tick really started, measured from the run's start (extension): the grid
+    /// did not drift when this minus `last_tick_ns` is no more than a tick's lateness.
+    pub last_start_ns: u64,
 }
 
 /// The whole run's report.

@@ -69,8 +69,9 @@ fn ms(ns: u64) -> String {
 
 /// Opens the MCAP recorder for `--log`.
 fn open_recorder(path: &Path, plan: &Plan, sim: bool) -> anyhow::Result<Box<dyn RunRecorder>> {
-    let _ = (plan, sim);
-    Err(invalid(format!("{}: MCAP logging is not available in this build", path.display())))
+    let opts = if sim { rexy_log::LogOptions::sim() } else { rexy_log::LogOptions::realtime() };
+    let rec = rexy_log::McapRecorder::create_with(path, plan, &opts).map_err(|e| invalid(e.to_string()))?;
+    Ok(Box::new(rec))
 }
 
 pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {

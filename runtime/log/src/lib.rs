@@ -12,6 +12,7 @@
 //!   thread encodes and writes.
 //! - [`reader`]: [`LogFile`], reading a finished or unfinished log (channels, messages,
 //!   metadata, recorded files) for `rexy replay`.
+//! - [`replay`]: re-running the diagram stored in a log and comparing the two logs.
 //! - [`json`], [`foxglove`]: the encoders.
 //!
 //! This crate knows nothing of particular blocks and nothing of the command line.
@@ -21,6 +22,7 @@ pub mod foxglove;
 pub mod json;
 pub mod reader;
 pub mod recorder;
+pub mod replay;
 
 pub use error::LogError;
 pub use reader::{LogFile, RecordedFiles};

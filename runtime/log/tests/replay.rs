@@ -1,0 +1,134 @@
+//! Re-running a log: the stored diagram and files reproduce every signal bit for bit; a changed
+//! parameter is reported at its first difference.
+
+use rexy_log::replay::{ParamSet, ReplayError, rerun};
+use rexy_log::{LogFile, LogOptions, McapRecorder};
+use rexy_runtime::block::DiskFiles;
+use rexy_runtime::diagram::load_str;
+use rexy_runtime::exec::{RunOptions, run_sim};
+use rexy_runtime::param::{ParamDefault, ParamKind, ParamSpec};
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, Registry, SignalType, StepCtx};
+use std::path::Path;
+
+/// y = number of ticks; V = [t, sin t, cos t].
+struct Ramp(f64);
+static RAMP: BlockSpec = BlockSpec {
+    name: "RAMP",
+    summary: "test ramp",
+    doc: "",
+    inputs: &[],
+    outputs: &[PortSpec::real("y", "ticks"), PortSpec::vector("V", "3", "trig")],
+    params: &[],
+};
+impl Block for Ramp {
+    fn spec() -> &'static BlockSpec {
+        &RAMP
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        ctx.set_output_type("V", SignalType::Vector(3));
+        Ok(Ramp(0.0))
+    }
+    fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
+        self.0 += 1.0;
+        let t = ctx.t_ns as f64 * 1e-9;
+        io.set_real(0, self.0);
+        io.set_vector(0 + 1, &[t, t.sin(), t.cos()]);
+    }
+}
+
+/// y = k · u · (number of bytes of `file`)
+struct Scale(f64);
+static SCALE: BlockSpec = BlockSpec {
+    name: "SCALE",
+    summary: "test gain read partly from a file",
+    doc: "",
+    inputs: &[PortSpec::real("u", "input")],
+    outputs: &[PortSpec::real("y", "k u len(file)")],
+    params: &[
+        ParamSpec::new("k", ParamKind::Real, ParamDefault::Real(1.0), "gain"),
+        ParamSpec::new("file", ParamKind::File, ParamDefault::Str(""), "a file"),
+    ],
+};
+impl Block for Scale {
+    fn spec() -> &'static BlockSpec {
+        &SCALE
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let k = ctx.real("k");
+        let n = ctx.read_file("file")?.map_or(1, |f| f.contents.len());
+        Ok(Scale(k * n as f64))
+    }
+    fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
+        let u = io.real(0);
+        io.set_real(0, self.0 * u);
+    }
+}
+
+fn registry() -> Registry {
+    let mut r = Registry::new();
+    r.add::<Ramp>("test").unwrap();
+    r.add::<Scale>("test").unwrap();
+    r
+}
+
+const DIAGRAM: &str = "[executive]\ntick = 0.001\n\n[[task]]\nname = \"fast\"\nfactor = 1\n\n  [[task.block]]\n  name = \"r\"\n  type = \"RAMP\"\n\n  [[task.block]]\n  name = \"g\"\n  type = \"SCALE\"\n  params = { k = 0.5, file = \"data/numbers.csv\" }\n\n  [[task.link]]\n  from = \"r.y\"\n  to = \"g.u\"\n\n[[task]]\nname = \"slow\"\nfactor = 10\n\n  [[task.block]]\n  name = \"r2\"\n  type = \"RAMP\"\n";
+
+/// Runs the diagram (from a temporary folder holding its file) to `log` in simulated time.
+fn record(dir: &Path, log: &Path) {
+    std::fs::create_dir_all(dir.join("data")).unwrap();
+    std::fs::write(dir.join("data/numbers.csv"), "x\n1\n2\n").unwrap();
+    let diagram = dir.join("d.toml");
+    std::fs::write(&diagram, DIAGRAM).unwrap();
+    let plan = load_str(&diagram, DIAGRAM, &registry(), &DiskFiles).unwrap();
+    assert_eq!(plan.files.len(), 1);
+    let rec = McapRecorder::create_with(log, &plan, &LogOptions::sim()).unwrap();
+    let opts = RunOptions { duration_ns: Some(1_500_000_000), ..Default::default() };
+    run_sim(plan, &opts, Some(Box::new(rec))).unwrap();
+}
+
+#[test]
+fn rerun_without_changes_finds_no_difference_even_without_the_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let log_path = dir.path().join("run.mcap");
+    record(&dir.path().join("src"), &log_path);
+    // The log alone suffices: the diagram's folder is gone.
+    std::fs::remove_dir_all(dir.path().join("src")).unwrap();
+    let log = LogFile::open(&log_path).unwrap();
+    let report = rerun(&log, &registry(), &[], &dir.path().join("again.mcap")).unwrap();
+    assert_eq!(report.duration_ns, 1_500_000_000);
+    assert!(report.difference.is_none(), "{:?}", report.difference);
+    // 1500 fast ticks × (2 blocks + timing) + 150 slow ticks × (1 block + timing).
+    assert_eq!(report.messages, 1500 * 3 + 150 * 2);
+    // Byte-identical, in fact.
+    assert_eq!(std::fs::read(&log_path).unwrap(), std::fs::read(dir.path().join("again.mcap")).unwrap());
+}
+
+#[test]
+fn rerun_with_a_changed_parameter_reports_the_first_difference() {
+    let dir = tempfile::tempdir().unwrap();
+    let log_path = dir.path().join("run.mcap");
+    record(&dir.path().join("src"), &log_path);
+    let log = LogFile::open(&log_path).unwrap();
+    let sets = [ParamSet::parse("fast.g.k=0.75").unwrap()];
+    let report = rerun(&log, &registry(), &sets, &dir.path().join("changed.mcap")).unwrap();
+    let d = report.difference.expect("a difference");
+    assert_eq!(d.topic, "/fast/g");
+    assert_eq!(d.field, "y");
+    assert_eq!(d.t_ns, 0);
+    // len("x\n1\n2\n") = 6: 0.5 · 1 · 6 against 0.75 · 1 · 6.
+    assert_eq!((d.original.as_str(), d.rerun.as_str()), ("3.0", "4.5"));
+}
+
+#[test]
+fn rerun_rejects_a_bad_set_and_a_value_the_block_rejects() {
+    let dir = tempfile::tempdir().unwrap();
+    let log_path = dir.path().join("run.mcap");
+    record(&dir.path().join("src"), &log_path);
+    let log = LogFile::open(&log_path).unwrap();
+    let out = dir.path().join("x.mcap");
+    let e = rerun(&log, &registry(), &[ParamSet::parse("fast.nope.k=1").unwrap()], &out).unwrap_err();
+    assert!(matches!(e, ReplayError::Invalid(_)), "{e}");
+    let e = rerun(&log, &registry(), &[ParamSet::parse("fast.g.k=\"abc\"").unwrap()], &out).unwrap_err();
+    assert!(matches!(e, ReplayError::Invalid(_)), "{e}");
+    assert!(e.to_string().contains("does not load"), "{e}");
+}

@@ -1,0 +1,465 @@
+//! The CSV loader: [`parse`] reads a table (header row of names, `#` comment lines, numbers
+//! in SI units: metres, radians, seconds), and two blocks use it: `CSVTAB` outputs the whole
+//! table as a matrix, `CSVPLAY` plays it back one row at a time along a time column (hold or
+//! linear interpolation), which is how a recorded or hand-written jog script drives a diagram.
+//!
+//! Files are read at load through [`InitCtx::read_file`], so their contents go into the log;
+//! every error names the file, the line and the column, and says what to do.
+
+use crate::util::{numbered_bool_ports, numbered_real_ports};
+use nalgebra::DMatrix;
+use rexy_runtime::{
+    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortDefault, PortSpec, SignalType,
+    StepCtx,
+};
+use std::path::{Path, PathBuf};
+
+/// A parsed numeric table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    pub path: PathBuf,
+    /// Column names from the header row, in file order.
+    pub names: Vec<String>,
+    /// Line of the header row (1-based).
+    pub header_line: usize,
+    /// Data rows, each with `names.len()` values.
+    pub rows: Vec<Vec<f64>>,
+    /// Line of each data row (1-based).
+    pub lines: Vec<usize>,
+}
+
+impl Table {
+    /// Index of column `name`.
+    pub fn column(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| n == name)
+    }
+
+    fn error(&self, line: usize, col: usize, msg: impl Into<String>) -> InitError {
+        InitError::File { path: self.path.clone(), line, col, msg: msg.into() }
+    }
+}
+
+/// 1-based character column where field `field` (0-based) starts on line `line` of `text`
+/// (quotes respected, leading blanks skipped); the end of the line if there are fewer fields.
+fn field_col(text: &str, line: usize, field: usize) -> usize {
+    let Some(l) = text.lines().nth(line.saturating_sub(1)) else { return 0 };
+    let mut commas = 0;
+    let mut quoted = false;
+    let mut start = if field == 0 { Some(0) } else { None };
+    for (i, c) in l.chars().enumerate() {
+        if let Some(s) = start {
+            if i >= s && c != ' ' && c != '\t' {
+                return i + 1;
+            }
+            continue;
+        }
+        match c {
+            '"' => quoted = !quoted,
+            ',' if !quoted => {
+                commas += 1;
+                if commas == field {
+                    start = Some(i + 1);
+                }
+            }
+            _ => {}
+        }
+    }
+    l.chars().count() + 1
+}
+
+/// Parses a numeric value: a finite number, or `true`/`false`/`on`/`off` (1 and 0).
+fn parse_value(s: &str) -> Result<f64, String> {
+    match s.to_ascii_lowercase().as_str() {
+        "true" | "on" => return Ok(1.0),
+        "false" | "off" => return Ok(0.0),
+        "" => return Err("empty field: write a number".into()),
+        _ => {}
+    }
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        Ok(_) => Err(format!("`{s}` is not a finite number")),
+        Err(_) => Err(format!("`{s}` is not a number (write e.g. `0.25`, `-1e-3`, or true/false for a flag)")),
+    }
+}
+
+/// Parses a CSV table: the first non-comment row holds the column names; a line whose first
+/// non-blank character is `#` is a comment; blank lines are skipped; fields are trimmed
+/// (quotes allowed, but a record is one line); every data row must have one number per column.
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<Table, InitError> {
+    let err = |line: usize, col: usize, msg: String| InitError::File { path: path.to_path_buf(), line, col, msg };
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        let before = &bytes[..e.valid_up_to()];
+        let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+        let col = before.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
+        err(line, col, "the file is not valid UTF-8 text".into())
+    })?;
+    let mut builder = csv::ReaderBuilder::new();
+    builder.has_headers(false).trim(csv::Trim::All).flexible(true);
+    let mut table = Table { path: path.to_path_buf(), names: Vec::new(), header_line: 0, rows: Vec::new(), lines: Vec::new() };
+    // One record per physical line, so that line numbers are exact (the csv crate's own
+    // positions do not count comment lines).
+    for (idx, raw) in text.lines().enumerate() {
+        let line = idx + 1;
+        let trimmed = raw.trim();
+        if trimmed.is_empty() || trimmed.starts_with('#') {
+            continue;
+        }
+        let record = match builder.from_reader(raw.as_bytes()).records().next() {
+            Some(Ok(r)) => r,
+            Some(Err(e)) => return Err(err(line, 0, format!("cannot read this CSV row: {e}"))),
+            None => continue,
+        };
+        if table.header_line == 0 {
+            table.header_line = line;
+            for (i, name) in record.iter().enumerate() {
+                if name.is_empty() {
+                    return Err(err(line, field_col(text, line, i), format!("column {} has no name in the header row", i + 1)));
+                }
+                if table.names.iter().any(|n| n == name) {
+                    return Err(err(line, field_col(text, line, i), format!("column name `{name}` appears twice in the header row")));
+                }
+                table.names.push(name.to_string());
+            }
+            continue;
+        }
+        let n = table.names.len();
+        if record.len() != n {
+            return Err(err(
+                line,
+                field_col(text, line, record.len().min(n)),
+                format!("this row has {} fields but the header (line {}) names {n} columns", record.len(), table.header_line),
+            ));
+        }
+        let mut row = Vec::with_capacity(n);
+        for (i, field) in record.iter().enumerate() {
+            let x = parse_value(field)
+                .map_err(|m| err(line, field_col(text, line, i), format!("column `{}`: {m}", table.names[i])))?;
+            row.push(x);
+        }
+        table.rows.push(row);
+        table.lines.push(line);
+    }
+    if table.header_line == 0 {
+        return Err(err(0, 0, "the file has no header row: the first line that is not a `#` comment must name the columns".into()));
+    }
+    if table.rows.is_empty() {
+        return Err(err(table.header_line, 0, "the table has a header but no data rows".into()));
+    }
+    Ok(table)
+}
+
+/// Reads and parses the table named by the `File` parameter `param`.
+fn load(ctx: &mut InitCtx<'_>, param: &str) -> Result<(Table, String), InitError> {
+    let file = ctx
+        .read_file(param)?
+        .ok_or_else(|| InitError::param(param, "name the CSV file, relative to the diagram's folder"))?;
+    let table = parse(&file.path, &file.contents)?;
+    let text = String::from_utf8_lossy(&file.contents).into_owned();
+    Ok((table, text))
+}
+
+/// Column names listed in a comma-separated parameter, each resolved to its index.
+fn columns(table: &Table, ctx: &InitCtx<'_>, param: &str) -> Result<Vec<usize>, InitError> {
+    let mut out = Vec::new();
+    for name in ctx.string(param).split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let i = table.column(name).ok_or_else(|| {
+            InitError::param(
+                param,
+                format!("{} has no column `{name}`; its columns are: {}", table.path.display(), table.names.join(", ")),
+            )
+        })?;
+        if out.contains(&i) {
+            return Err(InitError::param(param, format!("column `{name}` is listed twice")));
+        }
+        out.push(i);
+    }
+    Ok(out)
+}
+
+// ---------------------------------------------------------------- CSVTAB
+
+/// `CSVTAB`: a CSV table as a constant matrix.
+pub struct CsvTab {
+    mat: DMatrix<f64>,
+    written: bool,
+}
+
+static CSVTAB_SPEC: BlockSpec = BlockSpec {
+    name: "CSVTAB",
+    summary: "CSV table as a matrix (rexy's): yMat = the table's rows and chosen columns.",
+    doc: CSVTAB_DOC,
+    inputs: &[],
+    outputs: &[PortSpec::matrix("yMat", "rows x len(cols)", "the table")],
+    params: &[
+        ParamSpec::new("filename", ParamKind::File, ParamDefault::Required, "the CSV file"),
+        ParamSpec::new("cols", ParamKind::Str, ParamDefault::Str(""), "comma-separated column names (in output order); empty: all, in file order"),
+    ],
+};
+
+const CSVTAB_DOC: &str = "Reads a CSV file at load and outputs it as a constant matrix `yMat`: one matrix row per \
+data row, one matrix column per chosen column (`cols`, or all columns in file order). The matrix \
+is written on the first tick of each run and never changes. Note that the log records it on \
+every tick: prefer CSVPLAY for long tables that only need to be played back.\n\n\
+rexy's own block (REXYGEN has no CSV reader; its CNA loads arrays from files).\n\n\
+**File format.** A header row names the columns (any order; names are case-sensitive and must \
+be unique); a line whose first non-blank character is `#` is a comment; blank lines are skipped; fields are \
+separated by commas and trimmed. Every data row has one value per column: a finite number \
+(`0.25`, `-1e-3`) or a flag word `true`/`false`/`on`/`off` (1/0). Values are taken as they are, \
+in SI units: **metres, radians, seconds** (rexy never converts units). The path is relative to \
+the diagram's folder; the file's contents are recorded in the log. A malformed file stops the \
+load with `FILE:LINE:COL: what is wrong`.";
+
+impl Block for CsvTab {
+    fn spec() -> &'static BlockSpec {
+        &CSVTAB_SPEC
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let (table, _) = load(ctx, "filename")?;
+        let mut cols = columns(&table, ctx, "cols")?;
+        if cols.is_empty() {
+            cols = (0..table.names.len()).collect();
+        }
+        let mat = DMatrix::from_fn(table.rows.len(), cols.len(), |r, c| table.rows[r][cols[c]]);
+        ctx.set_output_type("yMat", SignalType::Matrix(mat.nrows(), mat.ncols()));
+        Ok(CsvTab { mat, written: false })
+    }
+    fn reset(&mut self) {
+        self.written = false;
+    }
+    fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
+        if !self.written {
+            if let Some(m) = io.matrix_mut(0).filter(|m| m.shape() == self.mat.shape()) {
+                m.copy_from(&self.mat);
+            }
+            self.written = true;
+        }
+    }
+}
+
+// ---------------------------------------------------------------- CSVPLAY
+
+/// How many real columns get their own scalar output (`y1..y8`).
+pub const SCALAR_OUTPUTS: usize = 8;
+/// How many flag columns CSVPLAY outputs (`B1..B4`).
+pub const FLAG_OUTPUTS: usize = 4;
+
+/// Interpolation between rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Interp {
+    Hold,
+    Linear,
+}
+
+/// `CSVPLAY`: plays a CSV table back row by row along its time column.
+pub struct CsvPlay {
+    times: Vec<f64>,
+    /// Row-major values of the chosen real columns.
+    vals: Vec<f64>,
+    /// Row-major values of the flag columns.
+    flags: Vec<bool>,
+    ncols: usize,
+    nflags: usize,
+    interp: Interp,
+    looped: bool,
+    /// Scratch: this tick's values.
+    out: Vec<f64>,
+    // play state
+    elapsed_ns: u64,
+    last_t_ns: Option<u64>,
+    cursor: usize,
+}
+
+static CSVPLAY_OUT: [PortSpec; 1 + SCALAR_OUTPUTS + FLAG_OUTPUTS + 3] = {
+    let y = numbered_real_ports!("y", "the i-th column of `cols` (0 if fewer)", 1 2 3 4 5 6 7 8);
+    let b = numbered_bool_ports!("B", "the i-th column of `bcols`: value != 0 (off if fewer)", 1 2 3 4);
+    [
+        PortSpec::vector("yVec", "len(cols)", "the chosen columns at the current table time"),
+        y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7],
+        b[0], b[1], b[2], b[3],
+        PortSpec::real("tp", "table time used on this tick").unit("s"),
+        PortSpec::int("irow", "index (from 0) of the last row at or before tp; -1 before the first row"),
+        PortSpec::boolean("END", "the last row has been reached (never with LOOP)"),
+    ]
+};
+
+static CSVPLAY_SPEC: BlockSpec = BlockSpec {
+    name: "CSVPLAY",
+    summary: "Plays a CSV table row by row along a time column (rexy's): hold or linear interpolation.",
+    doc: "Reads a CSV table at load and, on every tick, outputs the row for the current **table \
+time** `tp`: the chosen real columns as the vector `yVec` and (the first eight) as the scalars \
+`y1..y8`, and up to four flag columns as the Booleans `B1..B4`. This is how a recorded or \
+hand-written jog script (`t, dX, dY, ..., ENABLE`) drives a diagram.\n\n\
+**Columns.** `tcol` names the time column (seconds from the start of playback; values must \
+never decrease down the file, equal times are allowed and make a jump). `bcols` lists flag \
+columns (e.g. `\"ENABLE\"`): `Bi = (value != 0)`, always held, never interpolated. `cols` lists \
+the real columns in output order; empty means every column except `tcol` and the `bcols`, in \
+file order. The sizes are fixed at load.\n\n\
+**Table time.** `tp = 0` on the first tick of a run and on every tick with `R1 = on`; after \
+that, `tp` grows by the task period on every tick with `RUN = on` and stays put while \
+`RUN = off` (playback paused: outputs held). Unconnected, RUN is on.\n\n\
+**Rows.** Let `i` be the last row with `t_i <= tp`.\n\
+- `interp = \"hold\"` (default): the values of row `i`, i.e. each row holds until the next \
+row's time.\n\
+- `interp = \"linear\"`: `y = y_i + (y_{i+1} - y_i) (tp - t_i) / (t_{i+1} - t_i)` between rows \
+`i` and `i+1`. After a jump (two rows with the same time) the later row applies.\n\
+- **Before the first row** (`tp < t_0`): the first row's values (no extrapolation), `irow = -1`.\n\
+- **At and after the last row**: the last row's values, `END = on`. With `LOOP = on` the table \
+repeats instead: from `tp = t_last` on, the time used is `t_0 + (tp - t_0) mod (t_last - t_0)`, \
+so `t_last` coincides with the next cycle's `t_0` (the last row only matters as the end point of \
+the interpolation), and `END` stays off. A one-row table, or one whose times are all equal, does \
+not loop.\n\n\
+Scripts should therefore end with a row that stops the motion (`dX = 0`, `ENABLE = 0`), which \
+then holds for ever.\n\n\
+rexy's own block (REXYGEN has no CSV reader).\n\n\
+**File format.** A header row names the columns (any order; names are case-sensitive and must \
+be unique); a line whose first non-blank character is `#` is a comment; blank lines are skipped; fields \
+are separated by commas and trimmed. Every data row has one value per column: a finite number \
+(`0.25`, `-1e-3`) or a flag word `true`/`false`/`on`/`off` (1/0). Values are taken as they are, \
+in SI units: **metres, radians, seconds** (rexy never converts units). The path is relative to \
+the diagram's folder; the file's contents are recorded in the log. A malformed file (or times \
+that decrease) stops the load with `FILE:LINE:COL: what is wrong`.",
+    inputs: &[
+        PortSpec::boolean("RUN", "advance the table time (on) or pause (off)").default(PortDefault::Bool(true)),
+        PortSpec::boolean("R1", "restart: table time 0"),
+    ],
+    outputs: &CSVPLAY_OUT,
+    params: &[
+        ParamSpec::new("filename", ParamKind::File, ParamDefault::Required, "the CSV file"),
+        ParamSpec::new("tcol", ParamKind::Str, ParamDefault::Str("t"), "name of the time column (seconds)"),
+        ParamSpec::new("cols", ParamKind::Str, ParamDefault::Str(""), "comma-separated real columns, in output order; empty: all but tcol and bcols"),
+        ParamSpec::new("bcols", ParamKind::Str, ParamDefault::Str(""), "comma-separated flag columns (at most 4), e.g. \"ENABLE\""),
+        ParamSpec::new("interp", ParamKind::Choice(&["hold", "linear"]), ParamDefault::Str("hold"), "hold each row, or interpolate linearly"),
+        ParamSpec::new("LOOP", ParamKind::Bool, ParamDefault::Bool(false), "repeat the table after its last row"),
+    ],
+};
+
+impl Block for CsvPlay {
+    fn spec() -> &'static BlockSpec {
+        &CSVPLAY_SPEC
+    }
+
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let (table, text) = load(ctx, "filename")?;
+        let tname = ctx.string("tcol").to_string();
+        let tcol = table.column(&tname).ok_or_else(|| {
+            InitError::param(
+                "tcol",
+                format!("{} has no time column `{tname}`; its columns are: {}", table.path.display(), table.names.join(", ")),
+            )
+        })?;
+        let bcols = columns(&table, ctx, "bcols")?;
+        if bcols.len() > FLAG_OUTPUTS {
+            return Err(InitError::param("bcols", format!("at most {FLAG_OUTPUTS} flag columns (outputs B1..B4)")));
+        }
+        if bcols.contains(&tcol) {
+            return Err(InitError::param("bcols", format!("`{tname}` is the time column")));
+        }
+        let mut cols = columns(&table, ctx, "cols")?;
+        if cols.is_empty() {
+            cols = (0..table.names.len()).filter(|i| *i != tcol && !bcols.contains(i)).collect();
+        }
+        if cols.contains(&tcol) {
+            return Err(InitError::param("cols", format!("`{tname}` is the time column; it is output as `tp`")));
+        }
+        for (k, row) in table.rows.iter().enumerate().skip(1) {
+            if row[tcol] < table.rows[k - 1][tcol] {
+                let line = table.lines[k];
+                return Err(table.error(
+                    line,
+                    field_col(&text, line, tcol),
+                    format!(
+                        "time `{tname}` = {} is before the previous row's {} (line {}): times must not decrease",
+                        row[tcol],
+                        table.rows[k - 1][tcol],
+                        table.lines[k - 1]
+                    ),
+                ));
+            }
+        }
+        let interp = match ctx.string("interp") {
+            "hold" => Interp::Hold,
+            "linear" => Interp::Linear,
+            other => return Err(InitError::param("interp", format!("`{other}`: use \"hold\" or \"linear\""))),
+        };
+        ctx.set_output_type("yVec", SignalType::Vector(cols.len()));
+        Ok(CsvPlay {
+            times: table.rows.iter().map(|r| r[tcol]).collect(),
+            vals: table.rows.iter().flat_map(|r| cols.iter().map(|&c| r[c])).collect(),
+            flags: table.rows.iter().flat_map(|r| bcols.iter().map(|&c| r[c] != 0.0)).collect(),
+            ncols: cols.len(),
+            nflags: bcols.len(),
+            interp,
+            looped: ctx.boolean("LOOP"),
+            out: vec![0.0; cols.len()],
+            elapsed_ns: 0,
+            last_t_ns: None,
+            cursor: 0,
+        })
+    }
+
+    fn reset(&mut self) {
+        self.elapsed_ns = 0;
+        self.last_t_ns = None;
+        self.cursor = 0;
+    }
+
+    fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
+        let (run, r1) = (io.boolean(0), io.boolean(1));
+        match self.last_t_ns {
+            Some(last) if !r1 => {
+                if run {
+                    self.elapsed_ns = self.elapsed_ns.saturating_add(ctx.t_ns.saturating_sub(last));
+                }
+            }
+            _ => {
+                self.elapsed_ns = 0;
+                self.cursor = 0;
+            }
+        }
+        self.last_t_ns = Some(ctx.t_ns);
+
+        let n = self.times.len();
+        let (Some(&first), Some(&last)) = (self.times.first(), self.times.last()) else { return };
+        let mut tp = self.elapsed_ns as f64 / 1e9;
+        if self.looped && tp >= last && last > first {
+            tp = first + (tp - first) % (last - first);
+        }
+        if self.cursor >= n || tp < self.times[self.cursor] {
+            self.cursor = 0;
+        }
+        while self.cursor + 1 < n && self.times[self.cursor + 1] <= tp {
+            self.cursor += 1;
+        }
+        let i = self.cursor;
+        let before = tp < first;
+        let at_end = !before && i + 1 == n;
+        let row = |r: usize| r * self.ncols..(r + 1) * self.ncols;
+        match (self.interp, before || at_end) {
+            (Interp::Linear, false) => {
+                let (t0, t1) = (self.times[i], self.times[i + 1]);
+                let a = (tp - t0) / (t1 - t0);
+                let (r0, r1) = (row(i), row(i + 1));
+                for (k, o) in self.out.iter_mut().enumerate() {
+                    let (y0, y1) = (self.vals[r0.start + k], self.vals[r1.start + k]);
+                    *o = y0 + (y1 - y0) * a;
+                }
+            }
+            _ => self.out.copy_from_slice(&self.vals[row(i)]),
+        }
+        io.set_vector(0, &self.out);
+        for k in 0..SCALAR_OUTPUTS {
+            io.set_real(1 + k, self.out.get(k).copied().unwrap_or(0.0));
+        }
+        for k in 0..FLAG_OUTPUTS {
+            let b = k < self.nflags && self.flags.get(i * self.nflags + k).copied().unwrap_or(false);
+            io.set_bool(1 + SCALAR_OUTPUTS + k, b);
+        }
+        let base = 1 + SCALAR_OUTPUTS + FLAG_OUTPUTS;
+        io.set_real(base, tp);
+        io.set_int(base + 1, if before { -1 } else { i as i64 });
+        io.set_bool(base + 2, at_end && !self.looped);
+    }
+}
+
+#[cfg(test)]
+mod tests;

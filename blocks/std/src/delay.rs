@@ -1,0 +1,188 @@
+//! Delays: `DEL` (n-step delay with initialisation, REXYGEN's) and `LPBRK` (the unit delay
+//! that breaks a feedback loop, REXYGEN's). Both declare their `u` input without
+//! feedthrough, so the loader does not order them after the block feeding `u`; they latch `u`
+//! in [`Block::update`], after every block of the task has stepped, and output it on later
+//! ticks.
+
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, StepCtx};
+
+// ---------------------------------------------------------------- DEL
+
+/// `DEL`: y_k = u_{k-n}, y0 until n samples exist.
+pub struct Del {
+    /// Ring buffer of the last `n` inputs; `buf[w]` is the oldest once `count == n`.
+    buf: Vec<f64>,
+    w: usize,
+    count: usize,
+}
+
+static DEL_SPEC: BlockSpec = BlockSpec {
+    name: "DEL",
+    summary: "Delay of n ticks with initialisation (REXYGEN DEL): y_k = u_{k-n}.",
+    doc: "`y_k = u_{k-n}` and `RDY = on` once the block has latched `n` samples of `u`. Until \
+          then (after the start of a run, or after a reset) `y = y0` (the input's current \
+          value) and `RDY = off`.\n\n\
+          `R1 = on` resets: the stored samples are dropped, `y = y0`, `RDY = off`, and no \
+          sample is latched while `R1` stays on; counting starts again on the first tick with \
+          `R1 = off` (an off-on-off pulse restarts the delay, as in REXYGEN).\n\n\
+          `u` has no feedthrough (it is latched after the task's blocks have stepped), so DEL \
+          may close a feedback loop. `n` is between 1 and `nmax`; the buffer is allocated \
+          once, at load. As REXYGEN's DEL.",
+    inputs: &[
+        PortSpec::real("u", "input (latched at the end of the tick)").no_feedthrough(),
+        PortSpec::boolean("R1", "reset"),
+        PortSpec::real("y0", "output until n samples exist"),
+    ],
+    outputs: &[PortSpec::real("y", "u delayed by n ticks"), PortSpec::boolean("RDY", "n samples exist")],
+    params: &[
+        ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(10), "delay in ticks").min(1.0),
+        ParamSpec::new("nmax", ParamKind::Int, ParamDefault::Int(100), "largest allowed n (buffer capacity)").min(1.0),
+    ],
+};
+
+impl Block for Del {
+    fn spec() -> &'static BlockSpec {
+        &DEL_SPEC
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let (n, nmax) = (ctx.int("n"), ctx.int("nmax"));
+        if nmax < 1 {
+            return Err(InitError::param("nmax", "must be at least 1"));
+        }
+        if n < 1 || n > nmax {
+            return Err(InitError::param("n", format!("must be between 1 and nmax = {nmax}")));
+        }
+        let n = usize::try_from(n).map_err(|_| InitError::param("n", "too large"))?;
+        Ok(Del { buf: vec![0.0; n], w: 0, count: 0 })
+    }
+    fn reset(&mut self) {
+        self.w = 0;
+        self.count = 0;
+    }
+    fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
+        if io.boolean(1) {
+            self.reset();
+        }
+        let ready = self.count >= self.buf.len();
+        let y = if ready { self.buf.get(self.w).copied().unwrap_or(f64::NAN) } else { io.real(2) };
+        io.set_real(0, y);
+        io.set_bool(1, ready);
+    }
+    fn update(&mut self, _ctx: &StepCtx, io: &Io<'_>) {
+        if io.boolean(1) {
+            return;
+        }
+        if let Some(slot) = self.buf.get_mut(self.w) {
+            *slot = io.real(0);
+        }
+        self.w = (self.w + 1) % self.buf.len().max(1);
+        self.count = (self.count + 1).min(self.buf.len());
+    }
+}
+
+// ---------------------------------------------------------------- LPBRK
+
+/// `LPBRK`: y_k = u_{k-1}.
+pub struct Lpbrk {
+    y0: f64,
+    last: f64,
+}
+
+static LPBRK_SPEC: BlockSpec = BlockSpec {
+    name: "LPBRK",
+    summary: "Loop breaker (REXYGEN LPBRK): a unit delay, y_k = u_{k-1}.",
+    doc: "Outputs the value its input had on the previous tick; `y0` on the first tick of a \
+          run. Put it where a feedback loop should break: its input `u` has no feedthrough, so \
+          the loader orders the block before the blocks feeding it, and a diagram whose every \
+          loop passes through an LPBRK (or a DEL) has a well-defined execution order.\n\n\
+          As REXYGEN's LPBRK in Simulink semantics (a one-sample delay). REXYGEN's `RB` \
+          option, which removes the block from the algorithm, does not exist here.",
+    inputs: &[PortSpec::real("u", "input (latched at the end of the tick)").no_feedthrough()],
+    outputs: &[PortSpec::real("y", "the input of the previous tick")],
+    params: &[ParamSpec::new("y0", ParamKind::Real, ParamDefault::Real(0.0), "output on the first tick")],
+};
+
+impl Block for Lpbrk {
+    fn spec() -> &'static BlockSpec {
+        &LPBRK_SPEC
+    }
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let y0 = ctx.real("y0");
+        Ok(Lpbrk { y0, last: y0 })
+    }
+    fn reset(&mut self) {
+        self.last = self.y0;
+    }
+    fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
+        io.set_real(0, self.last);
+    }
+    fn update(&mut self, _ctx: &StepCtx, io: &Io<'_>) {
+        self.last = io.real(0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rexy_runtime::testing::Harness;
+    use rexy_runtime::ParamValue as P;
+
+    #[test]
+    fn del_delays_by_n_and_reports_ready() {
+        let mut h = Harness::new::<Del>(&[("n", P::Int(3))], 0.01).unwrap();
+        h.set_real("y0", -1.0);
+        let mut out = vec![];
+        for k in 0..6 {
+            h.set_real("u", k as f64 * 10.0);
+            h.step();
+            out.push((h.real("y"), h.boolean("RDY")));
+        }
+        assert_eq!(out, [(-1.0, false), (-1.0, false), (-1.0, false), (0.0, true), (10.0, true), (20.0, true)]);
+    }
+
+    #[test]
+    fn del_reset_pulse_restarts_the_delay() {
+        let mut h = Harness::new::<Del>(&[("n", P::Int(2))], 0.01).unwrap();
+        h.set_real("y0", 7.0);
+        for k in 0..4 {
+            h.set_real("u", k as f64);
+            h.step();
+        }
+        assert_eq!((h.real("y"), h.boolean("RDY")), (1.0, true));
+        h.set_bool("R1", true);
+        for k in 4..7 {
+            h.set_real("u", k as f64);
+            h.step();
+            assert_eq!((h.real("y"), h.boolean("RDY")), (7.0, false), "R1 on at k = {k}");
+        }
+        h.set_bool("R1", false);
+        let mut out = vec![];
+        for k in 7..11 {
+            h.set_real("u", k as f64);
+            h.step();
+            out.push((h.real("y"), h.boolean("RDY")));
+        }
+        assert_eq!(out, [(7.0, false), (7.0, false), (7.0, true), (8.0, true)]);
+    }
+
+    #[test]
+    fn del_rejects_n_out_of_range() {
+        assert!(Harness::new::<Del>(&[("n", P::Int(0))], 0.01).is_err());
+        assert!(Harness::new::<Del>(&[("n", P::Int(11)), ("nmax", P::Int(10))], 0.01).is_err());
+    }
+
+    #[test]
+    fn lpbrk_is_a_unit_delay_and_restarts_from_y0() {
+        let mut h = Harness::new::<Lpbrk>(&[("y0", P::Real(0.5))], 0.01).unwrap();
+        let mut out = vec![];
+        for k in 1..=3 {
+            h.set_real("u", k as f64);
+            h.step();
+            out.push(h.real("y"));
+        }
+        assert_eq!(out, [0.5, 1.0, 2.0]);
+        h.block.reset();
+        h.step();
+        assert_eq!(h.real("y"), 0.5);
+    }
+}

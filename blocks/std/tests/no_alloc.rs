@@ -1,0 +1,119 @@
+//! No block of the library allocates in `step` or `update`: every registered block type is
+//! built from the registry and stepped for a few hundred ticks with changing inputs (resets,
+//! RUN on and off, flags toggling) under a counting global allocator.
+
+use rexy_runtime::block::{params_with_defaults, FileSource, Io};
+use rexy_runtime::{InitCtx, ParamValue as P, Registry, StepCtx, Value};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::Path;
+
+struct Counting;
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if ARMED.with(Cell::get) {
+            COUNT.with(|c| c.set(c.get() + 1));
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if ARMED.with(Cell::get) {
+            COUNT.with(|c| c.set(c.get() + 1));
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+struct Mem;
+
+impl FileSource for Mem {
+    fn read(&self, _name: &str, _resolved: &Path) -> std::io::Result<Vec<u8>> {
+        Ok(b"# jog script\nt,dX,dY,ENABLE\n0,0.1,0,1\n0.05,0.2,0.1,1\n0.1,0,0,0\n0.1,0.3,0,1\n0.5,0,0,0\n".to_vec())
+    }
+}
+
+/// Parameters a block type needs beyond its defaults.
+fn extra(type_name: &str) -> Vec<(&'static str, P)> {
+    let file = ("filename", P::Str("jog.csv".into()));
+    match type_name {
+        "CNV" => vec![("vcn", P::RealVec(vec![1.0, 2.0, 3.0]))],
+        "INTEGV" => vec![("n", P::Int(3)), ("SAT", P::Bool(true))],
+        "CSVTAB" => vec![file],
+        "CSVPLAY" => vec![file, ("bcols", P::Str("ENABLE".into())), ("interp", P::Str("linear".into())), ("LOOP", P::Bool(true))],
+        "INTEG" => vec![("SAT", P::Bool(true))],
+        "SAT" => vec![("HLD", P::Bool(false))],
+        "DEL" => vec![("n", P::Int(4))],
+        "PULSE" => vec![("period", P::Real(0.05)), ("width", P::Real(0.02))],
+        _ => vec![],
+    }
+}
+
+/// Changes every input in place (no allocation): reals and vector elements oscillate, flags
+/// toggle at different rates.
+fn drive(inputs: &mut [Value], k: u64) {
+    for (i, v) in inputs.iter_mut().enumerate() {
+        let x = ((k as f64) * 0.37 + i as f64).sin() * 3.0;
+        match v {
+            Value::Real(r) => *r = x,
+            Value::Bool(b) => *b = (k / (i as u64 + 2)) % 3 != 0,
+            Value::Int(n) => *n = (k % 7) as i64,
+            Value::Vector(vec) => vec.iter_mut().enumerate().for_each(|(j, e)| *e = x + j as f64),
+            Value::Matrix(m) => m.iter_mut().for_each(|e| *e = x),
+        }
+    }
+}
+
+#[test]
+fn no_block_allocates_in_step_or_update() {
+    let mut registry = Registry::new();
+    rexy_std::register(&mut registry);
+    let names: Vec<&str> = registry.entries().map(|e| e.spec.name).collect();
+    let mut want = rexy_std::BLOCK_TYPES.to_vec();
+    want.sort_unstable();
+    assert_eq!(names, want, "BLOCK_TYPES lists every registered type");
+
+    let mut report = vec![];
+    for entry in registry.entries() {
+        let spec = entry.spec;
+        let params = params_with_defaults(spec, &extra(spec.name));
+        let mut ctx = InitCtx::new("b", spec, 0.01, &params, Path::new("."), &Mem);
+        let mut block = (entry.build)(&mut ctx).unwrap_or_else(|e| panic!("{}: {e}", spec.name));
+        let (ins, outs) = ctx.port_types().unwrap_or_else(|p| panic!("{}: port {p} unsized", spec.name));
+        let n_in = ins.len();
+        let mut signals: Vec<Value> = ins.iter().map(|t| t.zero()).collect();
+        signals.extend(outs.iter().map(|t| t.zero()));
+        let end = signals.len();
+        let inputs: Vec<usize> = (0..n_in).collect();
+        block.reset();
+        let mut count = 0;
+        for k in 0..300u64 {
+            drive(&mut signals[..n_in], k);
+            let sctx = StepCtx { tick: k, t_ns: k * 10_000_000, period_s: 0.01 };
+            COUNT.with(|c| c.set(0));
+            ARMED.with(|a| a.set(true));
+            {
+                let mut io = Io::new(&mut signals, n_in, end, &inputs);
+                block.step(&sctx, &mut io);
+                block.update(&sctx, &io);
+            }
+            ARMED.with(|a| a.set(false));
+            count += COUNT.with(Cell::get);
+        }
+        report.push((spec.name, count));
+    }
+    let offenders: Vec<_> = report.iter().filter(|(_, c)| *c > 0).collect();
+    assert!(offenders.is_empty(), "blocks that allocated in step/update (type, allocations): {offenders:?}");
+    assert_eq!(report.len(), rexy_std::BLOCK_TYPES.len());
+}

@@ -270,8 +270,8 @@ pub struct CsvPlay {
 }
 
 static CSVPLAY_OUT: [PortSpec; 1 + SCALAR_OUTPUTS + FLAG_OUTPUTS + 3] = {
-    let y = numbered_real_ports!("y", "the i-th column of `cols` (0 if fewer)", 1 2 3 4 5 6 7 8);
-    let b = numbered_bool_ports!("B", "the i-th column of `bcols`: value != 0 (off if fewer)", 1 2 3 4);
+    let y = numbered_real_ports!("y", "column ", " of `cols` (0 if there are fewer)", 1 2 3 4 5 6 7 8);
+    let b = numbered_bool_ports!("B", "flag column ", " of `bcols`: value != 0 (off if there are fewer)", 1 2 3 4);
     [
         PortSpec::vector("yVec", "len(cols)", "the chosen columns at the current table time"),
         y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7],

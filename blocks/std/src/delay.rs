@@ -96,7 +96,9 @@ static LPBRK_SPEC: BlockSpec = BlockSpec {
           the loader orders the block before the blocks feeding it, and a diagram whose every \
           loop passes through an LPBRK (or a DEL) has a well-defined execution order.\n\n\
           As REXYGEN's LPBRK in Simulink semantics (a one-sample delay). REXYGEN's `RB` \
-          option, which removes the block from the algorithm, does not exist here.",
+          option, which removes the block from the algorithm, does not exist here, and a loop \
+          without a delay block is an error at load (the loader names the blocks of the \
+          cycle), never broken silently.",
     inputs: &[PortSpec::real("u", "input (latched at the end of the tick)").no_feedthrough()],
     outputs: &[PortSpec::real("y", "the input of the previous tick")],
     params: &[ParamSpec::new("y0", ParamKind::Real, ParamDefault::Real(0.0), "output on the first tick")],

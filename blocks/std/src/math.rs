@@ -121,7 +121,7 @@ pub struct Sum {
 }
 
 static SUM_IN: [PortSpec; SUM_INPUTS] =
-    numbered_real_ports!("u", "an addend (0 when unconnected)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+    numbered_real_ports!("u", "addend ", " of the sum, with the sign of that character of `signs` (0 when unconnected)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
 
 static SUM_SPEC: BlockSpec = BlockSpec {
     name: "SUM",

@@ -16,9 +16,10 @@ pub fn s_to_ns(s: f64) -> u64 {
 }
 
 /// Declares `[PortSpec; N]` of real ports named `prefix1..prefixN`.
+/// The doc of port `i` is `concat!(pre, i, post)`.
 macro_rules! numbered_real_ports {
-    ($prefix:literal, $doc:literal, $($i:literal)+) => {
-        [$($crate::util::real_port(concat!($prefix, stringify!($i)), $doc)),+]
+    ($prefix:literal, $pre:literal, $post:literal, $($i:literal)+) => {
+        [$($crate::util::real_port(concat!($prefix, stringify!($i)), concat!($pre, stringify!($i), $post))),+]
     };
 }
 pub(crate) use numbered_real_ports;
@@ -32,9 +33,10 @@ pub const fn bool_port(name: &'static str, doc: &'static str) -> PortSpec {
 }
 
 /// Declares `[PortSpec; N]` of Boolean ports named `prefix1..prefixN`.
+/// The doc of port `i` is `concat!(pre, i, post)`.
 macro_rules! numbered_bool_ports {
-    ($prefix:literal, $doc:literal, $($i:literal)+) => {
-        [$($crate::util::bool_port(concat!($prefix, stringify!($i)), $doc)),+]
+    ($prefix:literal, $pre:literal, $post:literal, $($i:literal)+) => {
+        [$($crate::util::bool_port(concat!($prefix, stringify!($i)), concat!($pre, stringify!($i), $post))),+]
     };
 }
 pub(crate) use numbered_bool_ports;

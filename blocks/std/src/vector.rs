@@ -29,7 +29,7 @@ pub struct Mux {
 }
 
 static MUX_IN: [PortSpec; MAX_ITEMS] =
-    numbered_real_ports!("u", "an element of the vector", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+    numbered_real_ports!("u", "element ", " of yVec (ignored above n)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
 
 static MUX_SPEC: BlockSpec = BlockSpec {
     name: "MUX",
@@ -71,7 +71,7 @@ pub struct Demux {
 }
 
 static DEMUX_OUT: [PortSpec; MAX_ITEMS] =
-    numbered_real_ports!("y", "an element of the vector (0 above n)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+    numbered_real_ports!("y", "element ", " of uVec (0 above n)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
 
 static DEMUX_SPEC: BlockSpec = BlockSpec {
     name: "DEMUX",

@@ -67,7 +67,7 @@ fn drive(inputs: &mut [Value], k: u64) {
         let x = ((k as f64) * 0.37 + i as f64).sin() * 3.0;
         match v {
             Value::Real(r) => *r = x,
-            Value::Bool(b) => *b = (k / (i as u64 + 2)) % 3 != 0,
+            Value::Bool(b) => *b = !(k / (i as u64 + 2)).is_multiple_of(3),
             Value::Int(n) => *n = (k % 7) as i64,
             Value::Vector(vec) => vec.iter_mut().enumerate().for_each(|(j, e)| *e = x + j as f64),
             Value::Matrix(m) => m.iter_mut().for_each(|e| *e = x),

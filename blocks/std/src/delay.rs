@@ -126,8 +126,39 @@ impl Block for Lpbrk {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
     use rexy_runtime::testing::Harness;
     use rexy_runtime::ParamValue as P;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// DEL equals the input shifted by n ticks, y0 before, for any n and any R1 pattern:
+        /// after the last R1 tick the output restarts from y0 for n ticks.
+        #[test]
+        fn del_is_a_shift(us in proptest::collection::vec(-1e3f64..1e3, 1..80),
+                          resets in proptest::collection::vec(proptest::bool::weighted(0.05), 80),
+                          n in 1i64..12) {
+            let mut h = Harness::new::<Del>(&[("n", P::Int(n))], 0.01).unwrap();
+            h.set_real("y0", -0.5);
+            let n = n as usize;
+            // samples latched since the last reset
+            let mut hist: Vec<f64> = vec![];
+            for (k, u) in us.iter().enumerate() {
+                h.set_real("u", *u);
+                h.set_bool("R1", resets[k]);
+                h.step();
+                if resets[k] {
+                    hist.clear();
+                }
+                let (want, ready) = if hist.len() >= n { (hist[hist.len() - n], true) } else { (-0.5, false) };
+                prop_assert_eq!((h.real("y"), h.boolean("RDY")), (want, ready));
+                if !resets[k] {
+                    hist.push(*u);
+                }
+            }
+        }
+    }
 
     #[test]
     fn del_delays_by_n_and_reports_ready() {

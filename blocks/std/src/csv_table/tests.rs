@@ -214,3 +214,53 @@ fn missing_file_is_a_file_error() {
 }
 
 use rexy_runtime::Value;
+
+mod prop {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        /// Linear playback of a random table with a non-decreasing time column equals a direct
+        /// evaluation of the interpolation formula at every tick, and stays within the range
+        /// of the column's values.
+        #[test]
+        fn linear_playback_matches_the_formula(
+            steps in proptest::collection::vec((0u32..4, -5.0f64..5.0), 1..12),
+            t0 in 0u32..3,
+        ) {
+            // times on a 0.05 s grid so some rows coincide (jumps)
+            let mut t = f64::from(t0) * 0.05;
+            let mut rows = vec![];
+            for (dt, x) in &steps {
+                t += f64::from(*dt) * 0.05;
+                rows.push((t, *x));
+            }
+            let mut text = String::from("t,x\n");
+            for (t, x) in &rows {
+                text.push_str(&format!("{t},{x}\n"));
+            }
+            let text: &'static str = Box::leak(text.into_boxed_str());
+            let mut h = play(text, &[("interp", P::Str("linear".into()))], 0.02).unwrap();
+            let (lo, hi) = rows.iter().fold((f64::MAX, f64::MIN), |(a, b), r| (a.min(r.1), b.max(r.1)));
+            for k in 0..60 {
+                h.step();
+                let tp = k as f64 * 0.02;
+                prop_assert!((h.real("tp") - tp).abs() < 1e-12);
+                let i = rows.iter().rposition(|r| r.0 <= h.real("tp"));
+                let want = match i {
+                    None => rows[0].1,
+                    Some(i) if i + 1 == rows.len() => rows[i].1,
+                    Some(i) => {
+                        let (a, b) = (rows[i], rows[i + 1]);
+                        a.1 + (b.1 - a.1) * (h.real("tp") - a.0) / (b.0 - a.0)
+                    }
+                };
+                prop_assert!((h.real("y1") - want).abs() < 1e-9, "tick {}: {} vs {}", k, h.real("y1"), want);
+                prop_assert!(h.real("y1") >= lo - 1e-12 && h.real("y1") <= hi + 1e-12);
+                prop_assert_eq!(h.int("irow"), i.map_or(-1, |i| i as i64));
+            }
+        }
+    }
+}

@@ -1,7 +1,7 @@
 //! Block reference text, generated from the block specs: `rexy blocks TYPE` prints it and
 //! `docs/blocks.md` is made of it (a test keeps the file in step), so the two cannot drift.
 
-use crate::block::{default_text, BlockSpec, PortDefault, PortSpec};
+use crate::block::{default_text, BlockSpec, Kind, PortDefault, PortSpec};
 use crate::param::ParamSpec;
 use crate::registry::Registry;
 use std::fmt::Write;
@@ -13,7 +13,11 @@ fn port_type(p: &PortSpec) -> String {
 fn port_default(p: &PortSpec) -> String {
     match p.default {
         PortDefault::Required => "required".into(),
-        PortDefault::Zero => "0".into(),
+        PortDefault::Zero => match p.kind {
+            Kind::Bool => "false".into(),
+            Kind::Int | Kind::Real => "0".into(),
+            Kind::Vector | Kind::Matrix => "zeros".into(),
+        },
         PortDefault::Bool(b) => b.to_string(),
         PortDefault::Int(i) => i.to_string(),
         PortDefault::Real(x) => format!("{x:?}"),

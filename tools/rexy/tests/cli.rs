@@ -1,0 +1,140 @@
+//! The `rexy` command line end to end: `check`, `blocks`, `run` (simulated and real time, stop
+//! by SIGINT, statistics), and exit code 2 with `error: FILE:LINE:COL:` for bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rexy(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rexy")).args(args).current_dir(repo()).output().expect("run rexy")
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).to_string()
+}
+
+fn temp(name: &str, contents: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rexy-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, contents).unwrap();
+    p
+}
+
+fn shipped_diagrams() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(repo().join("diagrams"))
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn check_prints_every_shipped_diagram_in_order() {
+    let all = shipped_diagrams();
+    assert!(!all.is_empty());
+    for d in all {
+        let out = rexy(&["check", d.to_str().unwrap()]);
+        assert!(out.status.success(), "{}: {}", d.display(), text(&out.stderr));
+        let s = text(&out.stdout);
+        assert!(s.contains("valid") && s.contains("task "), "{s}");
+    }
+    let s = text(&rexy(&["check", "diagrams/demo.toml"]).stdout);
+    // The integrator runs after the constant it reads.
+    let c = s.find("CNR_u").unwrap();
+    let i = s.find("INTEG_x ").unwrap();
+    assert!(c < i, "{s}");
+    assert!(s.contains("u <- CNR_u.y"), "{s}");
+}
+
+#[test]
+fn bad_input_exits_2_with_file_line_col() {
+    let cases = [
+        ("syntax.toml", "[executive]\ntick = 0.001\n[[task]\nname = \"t\"\n", 3),
+        ("type.toml", "[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\n[[task.block]]\nname = \"i\"\ntype = \"INTGE\"\n", 7),
+        ("period.toml", "[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\nperiod = 0.0015\n", 5),
+    ];
+    for (name, body, line) in cases {
+        let p = temp(name, body);
+        let out = rexy(&["check", p.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{name}");
+        let err = text(&out.stderr);
+        let want = format!("error: {}:{line}:", p.display());
+        assert!(err.starts_with(&want), "{name}: `{err}` should start with `{want}`");
+    }
+    let out = rexy(&["check", "/nonexistent/d.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).starts_with("error: /nonexistent/d.toml: cannot read"));
+    let out = rexy(&["run", "diagrams/demo.toml", "--sim"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = rexy(&["blocks", "INTGE"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("did you mean `INTEG`"));
+    let out = rexy(&["run"]);
+    assert_eq!(out.status.code(), Some(2), "clap usage errors exit 2 too");
+}
+
+#[test]
+fn blocks_reference_is_up_to_date() {
+    let out = rexy(&["blocks", "--markdown"]);
+    assert!(out.status.success());
+    let generated = text(&out.stdout);
+    let file = std::fs::read_to_string(repo().join("docs/blocks.md")).unwrap_or_default();
+    assert!(
+        generated == file,
+        "docs/blocks.md is out of date: regenerate it with `cargo run -p rexy -- blocks --markdown > docs/blocks.md`"
+    );
+    let one = text(&rexy(&["blocks", "INTEG"]).stdout);
+    assert!(file.contains(&one), "`rexy blocks INTEG` prints the same text as docs/blocks.md");
+}
+
+#[test]
+fn sim_runs_are_deterministic_and_report_statistics() {
+    let a = temp("a.json", "");
+    let b = temp("b.json", "");
+    for p in [&a, &b] {
+        let out = rexy(&["run", "diagrams/demo.toml", "--sim", "--duration", "5", "--stats-json", p.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+    }
+    let parse = |p: &Path| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let (ja, jb) = (parse(&a), parse(&b));
+    assert_eq!(ja["tasks"], jb["tasks"]);
+    let tasks = ja["tasks"].as_array().unwrap();
+    for t in tasks {
+        for k in ["name", "period_ns", "ticks", "overruns", "lateness_ns", "exec_ns"] {
+            assert!(t.get(k).is_some(), "stats lack `{k}`: {t}");
+        }
+        for k in ["p50", "p99", "max"] {
+            assert!(t["exec_ns"][k].is_u64() && t["lateness_ns"][k].is_u64());
+        }
+        let expected = 5_000_000_000 / t["period_ns"].as_u64().unwrap();
+        assert_eq!(t["ticks"].as_u64().unwrap(), expected);
+    }
+}
+
+#[test]
+fn sigint_stops_a_real_time_run_cleanly() {
+    let stats = temp("rt.json", "");
+    let child = Command::new(env!("CARGO_BIN_EXE_rexy"))
+        .args(["run", "diagrams/demo.toml", "--no-rt", "--stats-json", stats.to_str().unwrap()])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    // SAFETY: sending a signal to our own child process.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let s = text(&out.stdout);
+    assert!(s.contains("realtime run") && s.contains("overruns"), "{s}");
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let fast = &j["tasks"][0];
+    assert!(fast["ticks"].as_u64().unwrap() > 100, "{fast}");
+}

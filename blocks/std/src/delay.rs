@@ -4,7 +4,9 @@
 //! in [`Block::update`], after every block of the task has stepped, and output it on later
 //! ticks.
 
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, StepCtx};
+use rexy_runtime::{
+    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, SignalType, StepCtx,
+};
 
 // ---------------------------------------------------------------- DEL
 
@@ -82,26 +84,51 @@ impl Block for Del {
 
 // ---------------------------------------------------------------- LPBRK
 
-/// `LPBRK`: y_k = u_{k-1}.
+/// `LPBRK`: y_k = u_{k-1}, on a real or a vector.
 pub struct Lpbrk {
     y0: f64,
-    last: f64,
+    /// The latched input (one element for a real).
+    last: Vec<f64>,
+}
+
+/// The `n` parameter of blocks that work on a real (`n = 0`) or a vector of `n` elements.
+pub(crate) const SIZE_PARAM: ParamSpec =
+    ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(0), "0: real signals; n >= 1: vectors of n elements").min(0.0);
+
+/// Reads `n` and gives `ports` the type it selects: real for 0, `vector[n]` otherwise.
+/// Returns the number of elements (1 for a real).
+pub(crate) fn size_ports(ctx: &mut InitCtx<'_>, inputs: &[&str], outputs: &[&str]) -> Result<usize, InitError> {
+    let n = usize::try_from(ctx.int("n")).map_err(|_| InitError::param("n", "must be 0 (real) or positive"))?;
+    let ty = if n == 0 { SignalType::Real } else { SignalType::Vector(n) };
+    for p in inputs {
+        ctx.set_input_type(p, ty);
+    }
+    for p in outputs {
+        ctx.set_output_type(p, ty);
+    }
+    Ok(n.max(1))
 }
 
 static LPBRK_SPEC: BlockSpec = BlockSpec {
     name: "LPBRK",
-    summary: "Loop breaker (REXYGEN LPBRK): a unit delay, y_k = u_{k-1}.",
-    doc: "Outputs the value its input had on the previous tick; `y0` on the first tick of a \
-          run. Put it where a feedback loop should break: its input `u` has no feedthrough, so \
-          the loader orders the block before the blocks feeding it, and a diagram whose every \
-          loop passes through an LPBRK (or a DEL) has a well-defined execution order.\n\n\
+    summary: "Loop breaker (REXYGEN LPBRK): a unit delay, y_k = u_{k-1}, on a real or a vector.",
+    doc: "Outputs the value its input had on the previous tick; `y0` (every element) on the \
+          first tick of a run. Put it where a feedback loop should break: its input `u` has no \
+          feedthrough, so the loader orders the block before the blocks feeding it, and a \
+          diagram whose every loop passes through an LPBRK (or a DEL) has a well-defined \
+          execution order.\n\n\
+          `n = 0` (the default) makes `u` and `y` reals, as REXYGEN's LPBRK; `n >= 1` makes \
+          them vectors of `n` elements (a joint-position feedback loop, say).\n\n\
           As REXYGEN's LPBRK in Simulink semantics (a one-sample delay). REXYGEN's `RB` \
           option, which removes the block from the algorithm, does not exist here, and a loop \
           without a delay block is an error at load (the loader names the blocks of the \
           cycle), never broken silently.",
-    inputs: &[PortSpec::real("u", "input (latched at the end of the tick)").no_feedthrough()],
-    outputs: &[PortSpec::real("y", "the input of the previous tick")],
-    params: &[ParamSpec::new("y0", ParamKind::Real, ParamDefault::Real(0.0), "output on the first tick")],
+    inputs: &[PortSpec::vector("u", "n; a real when n = 0", "input (latched at the end of the tick)").no_feedthrough()],
+    outputs: &[PortSpec::vector("y", "n; a real when n = 0", "the input of the previous tick")],
+    params: &[
+        ParamSpec::new("y0", ParamKind::Real, ParamDefault::Real(0.0), "output (every element) on the first tick"),
+        SIZE_PARAM,
+    ],
 };
 
 impl Block for Lpbrk {
@@ -109,17 +136,20 @@ impl Block for Lpbrk {
         &LPBRK_SPEC
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let n = size_ports(ctx, &["u"], &["y"])?;
         let y0 = ctx.real("y0");
-        Ok(Lpbrk { y0, last: y0 })
+        Ok(Lpbrk { y0, last: vec![y0; n] })
     }
     fn reset(&mut self) {
-        self.last = self.y0;
+        self.last.fill(self.y0);
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        io.set_real(0, self.last);
+        io.set_vector(0, &self.last);
     }
     fn update(&mut self, _ctx: &StepCtx, io: &Io<'_>) {
-        self.last = io.real(0);
+        let u = io.vector(0);
+        let n = u.len().min(self.last.len());
+        self.last[..n].copy_from_slice(&u[..n]);
     }
 }
 
@@ -217,5 +247,18 @@ mod tests {
         h.block.reset();
         h.step();
         assert_eq!(h.real("y"), 0.5);
+    }
+
+    #[test]
+    fn lpbrk_on_vectors() {
+        let mut h = Harness::new::<Lpbrk>(&[("y0", P::Real(-1.0)), ("n", P::Int(3))], 0.01).unwrap();
+        assert_eq!(h.output_types[0], SignalType::Vector(3));
+        h.set_vector("u", &[1.0, 2.0, 3.0]);
+        h.step();
+        assert_eq!(h.vector("y"), &[-1.0, -1.0, -1.0]);
+        h.set_vector("u", &[4.0, 5.0, 6.0]);
+        h.step();
+        assert_eq!(h.vector("y"), &[1.0, 2.0, 3.0]);
+        assert!(Harness::new::<Lpbrk>(&[("n", P::Int(-1))], 0.01).is_err());
     }
 }

@@ -11,9 +11,8 @@ REXYGEN has no block called INTEG). Same inputs, outputs, parameters and rule; `
 same block on vectors of `n` elements (every element integrated independently, the Boolean \
 inputs shared, the flags true when any element is concerned).\n\n\
 **Rule.** With `Ts` the task's period and `Ti = ti` (an input, as in REXYGEN), on every tick \
-`k` with `RUN = on` the trapezoidal rule\n\n\
-    y_k = y_{k-1} + Ts / (2 Ti) * (u_k + u_{k-1})\n\n\
-is applied. `Ti = 0` turns it into a plain sum, `y_k = y_{k-1} + u_k` (REXYGEN's definition).\n\n\
+`k` with `RUN = on` the trapezoidal rule \
+`y_k = y_{k-1} + Ts / (2 Ti) * (u_k + u_{k-1})` is applied. `Ti = 0` turns it into a plain sum, `y_k = y_{k-1} + u_k` (REXYGEN's definition).\n\n\
 **Start and reset.** On the first tick of a run, and on every tick with `R1 = on`, the output \
 is set to the input `y0` (`y = y0`, `Q = off`): so `y_0 = y0` and then \
 `y_k = y0 + Ts/(2 Ti) * sum_{j=1..k} (u_j + u_{j-1})`. A constant `u = v` from the start gives \

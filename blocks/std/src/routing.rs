@@ -1,35 +1,46 @@
-//! Signal routing: `SSW`, REXYGEN's simple switch between two real signals.
+//! Signal routing: `SSW`, REXYGEN's simple switch between two signals (reals, or vectors of
+//! a size set by its `n` parameter).
 
+use crate::delay::{size_ports, SIZE_PARAM};
 use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx};
 
 /// `SSW`: y = SW ? u2 : u1.
-pub struct Ssw;
+pub struct Ssw {
+    n: usize,
+}
 
 static SSW_SPEC: BlockSpec = BlockSpec {
     name: "SSW",
     summary: "Simple switch (REXYGEN SSW): y = u1 when SW = off, u2 when SW = on.",
     doc: "Selects one of two real inputs on every tick, with no transition (REXYGEN's SWR is \
           the variant that ramps between them): `SW = off` (or unconnected) selects `u1`, \
-          `SW = on` selects `u2`. The SW convention is REXYGEN's.",
+          `SW = on` selects `u2`. The SW convention is REXYGEN's.\n\n\
+          `n = 0` (the default) switches reals, as REXYGEN's SSW; `n >= 1` switches vectors of \
+          `n` elements (e.g. between two jog commands).",
     inputs: &[
-        PortSpec::real("u1", "selected when SW = off"),
-        PortSpec::real("u2", "selected when SW = on"),
+        PortSpec::vector("u1", "n; a real when n = 0", "selected when SW = off"),
+        PortSpec::vector("u2", "n; a real when n = 0", "selected when SW = on"),
         PortSpec::boolean("SW", "the selector"),
     ],
-    outputs: &[PortSpec::real("y", "the selected input")],
-    params: &[],
+    outputs: &[PortSpec::vector("y", "n; a real when n = 0", "the selected input")],
+    params: &[SIZE_PARAM],
 };
 
 impl Block for Ssw {
     fn spec() -> &'static BlockSpec {
         &SSW_SPEC
     }
-    fn init(_ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
-        Ok(Ssw)
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        Ok(Ssw { n: size_ports(ctx, &["u1", "u2"], &["y"])? })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        let y = if io.boolean(2) { io.real(1) } else { io.real(0) };
-        io.set_real(0, y);
+        let src = if io.boolean(2) { 1 } else { 0 };
+        for i in 0..self.n {
+            let x = io.vector(src).get(i).copied().unwrap_or(f64::NAN);
+            if let Some(y) = io.vector_mut(0).get_mut(i) {
+                *y = x;
+            }
+        }
     }
 }
 
@@ -48,5 +59,17 @@ mod tests {
         h.set_bool("SW", true);
         h.step();
         assert_eq!(h.real("y"), 2.0);
+    }
+
+    #[test]
+    fn ssw_switches_vectors() {
+        let mut h = Harness::new::<Ssw>(&[("n", rexy_runtime::ParamValue::Int(2))], 0.01).unwrap();
+        h.set_vector("u1", &[1.0, 2.0]);
+        h.set_vector("u2", &[3.0, 4.0]);
+        h.step();
+        assert_eq!(h.vector("y"), &[1.0, 2.0]);
+        h.set_bool("SW", true);
+        h.step();
+        assert_eq!(h.vector("y"), &[3.0, 4.0]);
     }
 }

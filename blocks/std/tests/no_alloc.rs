@@ -44,19 +44,23 @@ impl FileSource for Mem {
     }
 }
 
-/// Parameters a block type needs beyond its defaults.
-fn extra(type_name: &str) -> Vec<(&'static str, P)> {
-    let file = ("filename", P::Str("jog.csv".into()));
+/// The parameter sets each block type is exercised with (beyond its defaults).
+fn configs(type_name: &str) -> Vec<Vec<(&'static str, P)>> {
+    let file = || ("filename", P::Str("jog.csv".into()));
     match type_name {
-        "CNV" => vec![("vcn", P::RealVec(vec![1.0, 2.0, 3.0]))],
-        "INTEGV" => vec![("n", P::Int(3)), ("SAT", P::Bool(true))],
-        "CSVTAB" => vec![file],
-        "CSVPLAY" => vec![file, ("bcols", P::Str("ENABLE".into())), ("interp", P::Str("linear".into())), ("LOOP", P::Bool(true))],
-        "INTEG" => vec![("SAT", P::Bool(true))],
-        "SAT" => vec![("HLD", P::Bool(false))],
-        "DEL" => vec![("n", P::Int(4))],
-        "PULSE" => vec![("period", P::Real(0.05)), ("width", P::Real(0.02))],
-        _ => vec![],
+        "CNV" => vec![vec![("vcn", P::RealVec(vec![1.0, 2.0, 3.0]))]],
+        "INTEG" => vec![vec![], vec![("SAT", P::Bool(true))]],
+        "INTEGV" => vec![vec![("n", P::Int(3))], vec![("n", P::Int(3)), ("SAT", P::Bool(true))]],
+        "CSVTAB" => vec![vec![file()]],
+        "CSVPLAY" => vec![
+            vec![file()],
+            vec![file(), ("bcols", P::Str("ENABLE".into())), ("interp", P::Str("linear".into())), ("LOOP", P::Bool(true))],
+        ],
+        "SAT" => vec![vec![], vec![("HLD", P::Bool(false))]],
+        "DEL" => vec![vec![("n", P::Int(4))]],
+        "LPBRK" | "SSW" => vec![vec![], vec![("n", P::Int(3))]],
+        "PULSE" => vec![vec![("period", P::Real(0.05)), ("width", P::Real(0.02))]],
+        _ => vec![vec![]],
     }
 }
 
@@ -85,9 +89,9 @@ fn no_block_allocates_in_step_or_update() {
     assert_eq!(names, want, "BLOCK_TYPES lists every registered type");
 
     let mut report = vec![];
-    for entry in registry.entries() {
+    for (entry, config) in registry.entries().flat_map(|e| configs(e.spec.name).into_iter().map(move |c| (e, c))) {
         let spec = entry.spec;
-        let params = params_with_defaults(spec, &extra(spec.name));
+        let params = params_with_defaults(spec, &config);
         let mut ctx = InitCtx::new("b", spec, 0.01, &params, Path::new("."), &Mem);
         let mut block = (entry.build)(&mut ctx).unwrap_or_else(|e| panic!("{}: {e}", spec.name));
         let (ins, outs) = ctx.port_types().unwrap_or_else(|p| panic!("{}: port {p} unsized", spec.name));
@@ -111,9 +115,9 @@ fn no_block_allocates_in_step_or_update() {
             ARMED.with(|a| a.set(false));
             count += COUNT.with(Cell::get);
         }
-        report.push((spec.name, count));
+        report.push((spec.name, format!("{config:?}"), count));
     }
-    let offenders: Vec<_> = report.iter().filter(|(_, c)| *c > 0).collect();
-    assert!(offenders.is_empty(), "blocks that allocated in step/update (type, allocations): {offenders:?}");
-    assert_eq!(report.len(), rexy_std::BLOCK_TYPES.len());
+    let offenders: Vec<_> = report.iter().filter(|(_, _, c)| *c > 0).collect();
+    assert!(offenders.is_empty(), "blocks that allocated in step/update (type, parameters, allocations): {offenders:?}");
+    assert!(report.len() > rexy_std::BLOCK_TYPES.len());
 }

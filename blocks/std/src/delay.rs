@@ -4,6 +4,7 @@
 //! in [`Block::update`], after every block of the task has stepped, and output it on later
 //! ticks.
 
+use crate::util::{MAX_DELAY, MAX_VECTOR};
 use rexy_runtime::{
     Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, SignalType, StepCtx,
 };
@@ -37,8 +38,10 @@ static DEL_SPEC: BlockSpec = BlockSpec {
     ],
     outputs: &[PortSpec::real("y", "u delayed by n ticks"), PortSpec::boolean("RDY", "n samples exist")],
     params: &[
-        ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(10), "delay in ticks").min(1.0),
-        ParamSpec::new("nmax", ParamKind::Int, ParamDefault::Int(100), "largest allowed n (buffer capacity)").min(1.0),
+        ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(10), "delay in ticks").min(1.0).max(MAX_DELAY as f64),
+        ParamSpec::new("nmax", ParamKind::Int, ParamDefault::Int(100), "largest allowed n (buffer capacity)")
+            .min(1.0)
+            .max(MAX_DELAY as f64),
     ],
 };
 
@@ -48,8 +51,8 @@ impl Block for Del {
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
         let (n, nmax) = (ctx.int("n"), ctx.int("nmax"));
-        if nmax < 1 {
-            return Err(InitError::param("nmax", "must be at least 1"));
+        if nmax < 1 || nmax > MAX_DELAY as i64 {
+            return Err(InitError::param("nmax", format!("must be between 1 and {MAX_DELAY}")));
         }
         if n < 1 || n > nmax {
             return Err(InitError::param("n", format!("must be between 1 and nmax = {nmax}")));
@@ -93,12 +96,17 @@ pub struct Lpbrk {
 
 /// The `n` parameter of blocks that work on a real (`n = 0`) or a vector of `n` elements.
 pub(crate) const SIZE_PARAM: ParamSpec =
-    ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(0), "0: real signals; n >= 1: vectors of n elements").min(0.0);
+    ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(0), "0: real signals; n >= 1: vectors of n elements")
+        .min(0.0)
+        .max(MAX_VECTOR as f64);
 
 /// Reads `n` and gives `ports` the type it selects: real for 0, `vector[n]` otherwise.
 /// Returns the number of elements (1 for a real).
 pub(crate) fn size_ports(ctx: &mut InitCtx<'_>, inputs: &[&str], outputs: &[&str]) -> Result<usize, InitError> {
-    let n = usize::try_from(ctx.int("n")).map_err(|_| InitError::param("n", "must be 0 (real) or positive"))?;
+    let n = usize::try_from(ctx.int("n"))
+        .ok()
+        .filter(|&n| n <= MAX_VECTOR)
+        .ok_or_else(|| InitError::param("n", format!("must be 0 (real) or a size from 1 to {MAX_VECTOR}")))?;
     let ty = if n == 0 { SignalType::Real } else { SignalType::Vector(n) };
     for p in inputs {
         ctx.set_input_type(p, ty);
@@ -232,6 +240,9 @@ mod tests {
     fn del_rejects_n_out_of_range() {
         assert!(Harness::new::<Del>(&[("n", P::Int(0))], 0.01).is_err());
         assert!(Harness::new::<Del>(&[("n", P::Int(11)), ("nmax", P::Int(10))], 0.01).is_err());
+        let huge = P::Int(1 << 40);
+        assert!(Harness::new::<Del>(&[("n", huge.clone()), ("nmax", huge)], 0.01).is_err());
+        assert!(Harness::new::<Lpbrk>(&[("n", P::Int(1 << 40))], 0.01).is_err());
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The integrator: `INTEG` (real signal) and `INTEGV` (vector signal, element by element),
 //! rexy's names for REXYGEN's controlled integrator INTE, with SINT's optional clamping.
 
+use crate::util::MAX_VECTOR;
 use rexy_runtime::{
     Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortDefault, PortSpec, SignalType,
     StepCtx,
@@ -91,7 +92,7 @@ static INTEGV_SPEC: BlockSpec = BlockSpec {
         PortSpec::boolean("E", "ti is negative, NaN or infinite: y held"),
     ],
     params: &[
-        ParamSpec::new("n", ParamKind::Int, ParamDefault::Required, "number of elements").min(1.0),
+        ParamSpec::new("n", ParamKind::Int, ParamDefault::Required, "number of elements").min(1.0).max(MAX_VECTOR as f64),
         ParamSpec::new("ymin", ParamKind::Real, ParamDefault::Real(-1.0), "lower limit of every element"),
         ParamSpec::new("ymax", ParamKind::Real, ParamDefault::Real(1.0), "upper limit of every element"),
         ParamSpec::new("SAT", ParamKind::Bool, ParamDefault::Bool(false), "clamp output and state to [ymin, ymax]"),
@@ -106,7 +107,10 @@ impl<const VEC: bool> Block for Inte<VEC> {
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
         let n = if VEC {
             let n = ctx.int("n");
-            let n = usize::try_from(n).ok().filter(|&n| n >= 1).ok_or_else(|| InitError::param("n", "must be at least 1"))?;
+            let n = usize::try_from(n)
+                .ok()
+                .filter(|&n| (1..=MAX_VECTOR).contains(&n))
+                .ok_or_else(|| InitError::param("n", format!("must be between 1 and {MAX_VECTOR}")))?;
             ctx.set_input_type("u", SignalType::Vector(n));
             ctx.set_input_type("y0", SignalType::Vector(n));
             ctx.set_output_type("y", SignalType::Vector(n));

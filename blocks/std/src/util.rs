@@ -9,6 +9,13 @@ pub fn t_s(ctx: &StepCtx) -> f64 {
     ctx.t_ns as f64 / 1e9
 }
 
+/// The largest vector a block of this crate builds from a size parameter (`n`): a bound that
+/// keeps a typo from allocating gigabytes at load.
+pub const MAX_VECTOR: usize = 100_000;
+
+/// The largest `nmax` of DEL (samples kept).
+pub const MAX_DELAY: usize = 10_000_000;
+
 /// Seconds to whole nanoseconds (rounded; negative or NaN becomes 0, huge values saturate).
 pub fn s_to_ns(s: f64) -> u64 {
     let ns = (s * 1e9).round();

@@ -93,6 +93,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Table, InitError> {
         let col = before.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
         err(line, col, "the file is not valid UTF-8 text".into())
     })?;
+    // A byte-order mark (spreadsheets write one) is not part of the first column's name.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut builder = csv::ReaderBuilder::new();
     builder.has_headers(false).trim(csv::Trim::All).flexible(true);
     let mut table = Table { path: path.to_path_buf(), names: Vec::new(), header_line: 0, rows: Vec::new(), lines: Vec::new() };
@@ -127,7 +129,11 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Table, InitError> {
             return Err(err(
                 line,
                 field_col(text, line, record.len().min(n)),
-                format!("this row has {} fields but the header (line {}) names {n} columns", record.len(), table.header_line),
+                format!(
+                    "this row has {} fields but the header (line {}) names {n} columns: give one value per column",
+                    record.len(),
+                    table.header_line
+                ),
             ));
         }
         let mut row = Vec::with_capacity(n);

@@ -35,6 +35,21 @@ fn parses_header_comments_blank_lines_and_flags() {
 }
 
 #[test]
+fn crlf_line_ends_and_a_byte_order_mark_are_accepted() {
+    let t = parse(Path::new("s.csv"), "\u{feff}t,dX\r\n0,1\r\n1,2\r\n".as_bytes()).unwrap();
+    assert_eq!(t.names, ["t", "dX"]);
+    assert_eq!(t.rows, [vec![0.0, 1.0], vec![1.0, 2.0]]);
+}
+
+#[test]
+fn quoted_fields_are_unquoted_and_columns_counted_past_them() {
+    let t = parse(Path::new("s.csv"), b"\"t\",\"a, b\"\n0,1\n").unwrap();
+    assert_eq!(t.names, ["t", "a, b"]);
+    let (line, col, _) = file_err("\"t\",\"a, b\",c\n0,1,x\n");
+    assert_eq!((line, col), (2, 5));
+}
+
+#[test]
 fn bad_number_names_line_and_column() {
     let (line, col, msg) = file_err("t,dX\n0,0\n1, abc\n");
     assert_eq!((line, col), (3, 4));

@@ -4,7 +4,10 @@
 //! in [`Block::update`], after every block of the task has stepped, and output it on later
 //! ticks.
 
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, StepCtx};
+use crate::util::{MAX_DELAY, MAX_VECTOR};
+use rexy_runtime::{
+    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, SignalType, StepCtx,
+};
 
 // ---------------------------------------------------------------- DEL
 
@@ -35,8 +38,10 @@ static DEL_SPEC: BlockSpec = BlockSpec {
     ],
     outputs: &[PortSpec::real("y", "u delayed by n ticks"), PortSpec::boolean("RDY", "n samples exist")],
     params: &[
-        ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(10), "delay in ticks").min(1.0),
-        ParamSpec::new("nmax", ParamKind::Int, ParamDefault::Int(100), "largest allowed n (buffer capacity)").min(1.0),
+        ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(10), "delay in ticks").min(1.0).max(MAX_DELAY as f64),
+        ParamSpec::new("nmax", ParamKind::Int, ParamDefault::Int(100), "largest allowed n (buffer capacity)")
+            .min(1.0)
+            .max(MAX_DELAY as f64),
     ],
 };
 
@@ -46,8 +51,8 @@ impl Block for Del {
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
         let (n, nmax) = (ctx.int("n"), ctx.int("nmax"));
-        if nmax < 1 {
-            return Err(InitError::param("nmax", "must be at least 1"));
+        if nmax < 1 || nmax > MAX_DELAY as i64 {
+            return Err(InitError::param("nmax", format!("must be between 1 and {MAX_DELAY}")));
         }
         if n < 1 || n > nmax {
             return Err(InitError::param("n", format!("must be between 1 and nmax = {nmax}")));
@@ -82,26 +87,56 @@ impl Block for Del {
 
 // ---------------------------------------------------------------- LPBRK
 
-/// `LPBRK`: y_k = u_{k-1}.
+/// `LPBRK`: y_k = u_{k-1}, on a real or a vector.
 pub struct Lpbrk {
     y0: f64,
-    last: f64,
+    /// The latched input (one element for a real).
+    last: Vec<f64>,
+}
+
+/// The `n` parameter of blocks that work on a real (`n = 0`) or a vector of `n` elements.
+pub(crate) const SIZE_PARAM: ParamSpec =
+    ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(0), "0: real signals; n >= 1: vectors of n elements")
+        .min(0.0)
+        .max(MAX_VECTOR as f64);
+
+/// Reads `n` and gives `ports` the type it selects: real for 0, `vector[n]` otherwise.
+/// Returns the number of elements (1 for a real).
+pub(crate) fn size_ports(ctx: &mut InitCtx<'_>, inputs: &[&str], outputs: &[&str]) -> Result<usize, InitError> {
+    let n = usize::try_from(ctx.int("n"))
+        .ok()
+        .filter(|&n| n <= MAX_VECTOR)
+        .ok_or_else(|| InitError::param("n", format!("must be 0 (real) or a size from 1 to {MAX_VECTOR}")))?;
+    let ty = if n == 0 { SignalType::Real } else { SignalType::Vector(n) };
+    for p in inputs {
+        ctx.set_input_type(p, ty);
+    }
+    for p in outputs {
+        ctx.set_output_type(p, ty);
+    }
+    Ok(n.max(1))
 }
 
 static LPBRK_SPEC: BlockSpec = BlockSpec {
     name: "LPBRK",
-    summary: "Loop breaker (REXYGEN LPBRK): a unit delay, y_k = u_{k-1}.",
-    doc: "Outputs the value its input had on the previous tick; `y0` on the first tick of a \
-          run. Put it where a feedback loop should break: its input `u` has no feedthrough, so \
-          the loader orders the block before the blocks feeding it, and a diagram whose every \
-          loop passes through an LPBRK (or a DEL) has a well-defined execution order.\n\n\
+    summary: "Loop breaker (REXYGEN LPBRK): a unit delay, y_k = u_{k-1}, on a real or a vector.",
+    doc: "Outputs the value its input had on the previous tick; `y0` (every element) on the \
+          first tick of a run. Put it where a feedback loop should break: its input `u` has no \
+          feedthrough, so the loader orders the block before the blocks feeding it, and a \
+          diagram whose every loop passes through an LPBRK (or a DEL) has a well-defined \
+          execution order.\n\n\
+          `n = 0` (the default) makes `u` and `y` reals, as REXYGEN's LPBRK; `n >= 1` makes \
+          them vectors of `n` elements (a joint-position feedback loop, say).\n\n\
           As REXYGEN's LPBRK in Simulink semantics (a one-sample delay). REXYGEN's `RB` \
           option, which removes the block from the algorithm, does not exist here, and a loop \
           without a delay block is an error at load (the loader names the blocks of the \
           cycle), never broken silently.",
-    inputs: &[PortSpec::real("u", "input (latched at the end of the tick)").no_feedthrough()],
-    outputs: &[PortSpec::real("y", "the input of the previous tick")],
-    params: &[ParamSpec::new("y0", ParamKind::Real, ParamDefault::Real(0.0), "output on the first tick")],
+    inputs: &[PortSpec::vector("u", "n; a real when n = 0", "input (latched at the end of the tick)").no_feedthrough()],
+    outputs: &[PortSpec::vector("y", "n; a real when n = 0", "the input of the previous tick")],
+    params: &[
+        ParamSpec::new("y0", ParamKind::Real, ParamDefault::Real(0.0), "output (every element) on the first tick"),
+        SIZE_PARAM,
+    ],
 };
 
 impl Block for Lpbrk {
@@ -109,17 +144,20 @@ impl Block for Lpbrk {
         &LPBRK_SPEC
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let n = size_ports(ctx, &["u"], &["y"])?;
         let y0 = ctx.real("y0");
-        Ok(Lpbrk { y0, last: y0 })
+        Ok(Lpbrk { y0, last: vec![y0; n] })
     }
     fn reset(&mut self) {
-        self.last = self.y0;
+        self.last.fill(self.y0);
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        io.set_real(0, self.last);
+        io.set_vector(0, &self.last);
     }
     fn update(&mut self, _ctx: &StepCtx, io: &Io<'_>) {
-        self.last = io.real(0);
+        let u = io.vector(0);
+        let n = u.len().min(self.last.len());
+        self.last[..n].copy_from_slice(&u[..n]);
     }
 }
 
@@ -202,6 +240,9 @@ mod tests {
     fn del_rejects_n_out_of_range() {
         assert!(Harness::new::<Del>(&[("n", P::Int(0))], 0.01).is_err());
         assert!(Harness::new::<Del>(&[("n", P::Int(11)), ("nmax", P::Int(10))], 0.01).is_err());
+        let huge = P::Int(1 << 40);
+        assert!(Harness::new::<Del>(&[("n", huge.clone()), ("nmax", huge)], 0.01).is_err());
+        assert!(Harness::new::<Lpbrk>(&[("n", P::Int(1 << 40))], 0.01).is_err());
     }
 
     #[test]
@@ -217,5 +258,18 @@ mod tests {
         h.block.reset();
         h.step();
         assert_eq!(h.real("y"), 0.5);
+    }
+
+    #[test]
+    fn lpbrk_on_vectors() {
+        let mut h = Harness::new::<Lpbrk>(&[("y0", P::Real(-1.0)), ("n", P::Int(3))], 0.01).unwrap();
+        assert_eq!(h.output_types[0], SignalType::Vector(3));
+        h.set_vector("u", &[1.0, 2.0, 3.0]);
+        h.step();
+        assert_eq!(h.vector("y"), &[-1.0, -1.0, -1.0]);
+        h.set_vector("u", &[4.0, 5.0, 6.0]);
+        h.step();
+        assert_eq!(h.vector("y"), &[1.0, 2.0, 3.0]);
+        assert!(Harness::new::<Lpbrk>(&[("n", P::Int(-1))], 0.01).is_err());
     }
 }

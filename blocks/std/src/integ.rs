@@ -1,6 +1,7 @@
 //! The integrator: `INTEG` (real signal) and `INTEGV` (vector signal, element by element),
 //! rexy's names for REXYGEN's controlled integrator INTE, with SINT's optional clamping.
 
+use crate::util::MAX_VECTOR;
 use rexy_runtime::{
     Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortDefault, PortSpec, SignalType,
     StepCtx,
@@ -11,9 +12,8 @@ REXYGEN has no block called INTEG). Same inputs, outputs, parameters and rule; `
 same block on vectors of `n` elements (every element integrated independently, the Boolean \
 inputs shared, the flags true when any element is concerned).\n\n\
 **Rule.** With `Ts` the task's period and `Ti = ti` (an input, as in REXYGEN), on every tick \
-`k` with `RUN = on` the trapezoidal rule\n\n\
-    y_k = y_{k-1} + Ts / (2 Ti) * (u_k + u_{k-1})\n\n\
-is applied. `Ti = 0` turns it into a plain sum, `y_k = y_{k-1} + u_k` (REXYGEN's definition).\n\n\
+`k` with `RUN = on` the trapezoidal rule \
+`y_k = y_{k-1} + Ts / (2 Ti) * (u_k + u_{k-1})` is applied. `Ti = 0` turns it into a plain sum, `y_k = y_{k-1} + u_k` (REXYGEN's definition).\n\n\
 **Start and reset.** On the first tick of a run, and on every tick with `R1 = on`, the output \
 is set to the input `y0` (`y = y0`, `Q = off`): so `y_0 = y0` and then \
 `y_k = y0 + Ts/(2 Ti) * sum_{j=1..k} (u_j + u_{j-1})`. A constant `u = v` from the start gives \
@@ -92,7 +92,7 @@ static INTEGV_SPEC: BlockSpec = BlockSpec {
         PortSpec::boolean("E", "ti is negative, NaN or infinite: y held"),
     ],
     params: &[
-        ParamSpec::new("n", ParamKind::Int, ParamDefault::Required, "number of elements").min(1.0),
+        ParamSpec::new("n", ParamKind::Int, ParamDefault::Required, "number of elements").min(1.0).max(MAX_VECTOR as f64),
         ParamSpec::new("ymin", ParamKind::Real, ParamDefault::Real(-1.0), "lower limit of every element"),
         ParamSpec::new("ymax", ParamKind::Real, ParamDefault::Real(1.0), "upper limit of every element"),
         ParamSpec::new("SAT", ParamKind::Bool, ParamDefault::Bool(false), "clamp output and state to [ymin, ymax]"),
@@ -107,7 +107,10 @@ impl<const VEC: bool> Block for Inte<VEC> {
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
         let n = if VEC {
             let n = ctx.int("n");
-            let n = usize::try_from(n).ok().filter(|&n| n >= 1).ok_or_else(|| InitError::param("n", "must be at least 1"))?;
+            let n = usize::try_from(n)
+                .ok()
+                .filter(|&n| (1..=MAX_VECTOR).contains(&n))
+                .ok_or_else(|| InitError::param("n", format!("must be between 1 and {MAX_VECTOR}")))?;
             ctx.set_input_type("u", SignalType::Vector(n));
             ctx.set_input_type("y0", SignalType::Vector(n));
             ctx.set_output_type("y", SignalType::Vector(n));

@@ -13,8 +13,9 @@
 //! as JSON into a reused buffer, writes zstd-compressed chunks (single-threaded compression),
 //! returns the sample to its pool, and flushes about once a second (wall clock in real time,
 //! nominal time in `--sim`, so sim logs stay byte-identical). It also calls the blocks'
-//! [`SceneFn`]s (decimated to [`LogOptions::scene_period_ns`]) and writes their frames and
-//! cylinders as Foxglove messages.
+//! [`SceneFn`]s (decimated to [`LogOptions::scene_period_ns`]) and writes their frames
+//! (`foxglove.FrameTransform`, one channel per child frame: `/{task}/{block}/tf/{child}`) and
+//! cylinders (`foxglove.SceneUpdate` on `/{task}/{block}/scene`).
 //!
 //! ## Determinism
 //! A `--sim` log holds no wall-clock value: times start at 0, the run statistics are written
@@ -258,7 +259,7 @@ impl McapRecorder {
                     counter: 0,
                     values: b.outputs.iter().map(|(_, ty)| ty.zero()).collect(),
                     items: Vec::new(),
-                    frames_channel: None,
+                    frames_channels: BTreeMap::new(),
                     scene_channel: None,
                     last_cylinders: Vec::new(),
                     last_scene_t: None,
@@ -457,7 +458,8 @@ struct SceneEnc {
     counter: u64,
     values: Vec<Value>,
     items: Vec<SceneItem>,
-    frames_channel: Option<u16>,
+    /// One channel per child frame (`/{task}/{block}/tf/{child}`), so log time increases on each.
+    frames_channels: BTreeMap<String, u16>,
     scene_channel: Option<u16>,
     last_cylinders: Vec<SceneItem>,
     last_scene_t: Option<u64>,
@@ -724,13 +726,14 @@ impl Logger {
             if !foxglove::frame_transform(&mut msg, t, item) {
                 continue;
             }
-            let cid = match sc.frames_channel {
-                Some(c) => c,
+            let SceneItem::Frame { child, .. } = item else { continue };
+            let cid = match sc.frames_channels.get(child) {
+                Some(c) => *c,
                 None => match w
                     .add_schema(foxglove::FRAME_TRANSFORM_NAME, "jsonschema", foxglove::FRAME_TRANSFORM_SCHEMA.as_bytes())
-                    .and_then(|sid| w.add_channel(sid, &format!("/{task}/{}/frames", b.name), "json", &BTreeMap::new()))
+                    .and_then(|sid| w.add_channel(sid, &format!("/{task}/{}/tf/{child}", b.name), "json", &BTreeMap::new()))
                 {
-                    Ok(c) => *sc.frames_channel.insert(c),
+                    Ok(c) => *sc.frames_channels.entry(child.clone()).or_insert(c),
                     Err(e) => {
                         err = Some(e);
                         break;

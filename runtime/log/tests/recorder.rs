@@ -150,17 +150,20 @@ fn scene_extension_writes_foxglove_messages() {
     run(&path, &LogOptions::sim(), 2500, true).unwrap();
     let log = LogFile::open(&path).unwrap();
     let (channels, _) = log.channels().unwrap();
-    let frames = channels.iter().find(|c| c.topic == "/fast/b0/frames").unwrap();
-    assert_eq!(frames.schema_name, "foxglove.FrameTransform");
-    // 1 kHz decimated to 50 Hz: 125 scene calls over 2.5 s, 3 frames each.
-    assert_eq!(frames.count, 125 * 3);
+    // 1 kHz decimated to 50 Hz: 125 scene calls over 2.5 s, one message per frame.
+    for i in 0..3 {
+        let frames = channels.iter().find(|c| c.topic == format!("/fast/b0/tf/b0_link{i}")).unwrap();
+        assert_eq!(frames.schema_name, "foxglove.FrameTransform");
+        assert_eq!(frames.count, 125);
+    }
     let scene = channels.iter().find(|c| c.topic == "/fast/b0/scene").unwrap();
     assert_eq!(scene.schema_name, "foxglove.SceneUpdate");
     // The unchanged cylinder is re-sent once a second: t = 0, 1, 2 s.
     assert_eq!(scene.count, 3);
     let msgs = by_topic(&log);
-    let f = &msgs["/fast/b0/frames"][4].1;
+    let f = &msgs["/fast/b0/tf/b0_link1"][1].1;
     assert_eq!(f["child_frame_id"], "b0_link1");
+    assert_eq!(f["parent_frame_id"], "base");
     assert_eq!(f["timestamp"]["nsec"], 20_000_000);
     let s = &msgs["/fast/b0/scene"][0].1;
     assert_eq!(s["entities"][0]["cylinders"][0]["size"]["x"], 0.2);

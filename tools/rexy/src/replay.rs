@@ -186,8 +186,8 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
                     "{:<12} {:>10} {:>9} {:>9} {:>8}  {:>26}  {:>26}",
                     name,
                     format!("{} ms", t["period_ns"].as_u64().unwrap_or(0) as f64 * 1e-6),
-                    t["ticks"],
-                    t["overruns"],
+                    t["ticks"].as_u64().unwrap_or(0),
+                    t["overruns"].as_u64().unwrap_or(0),
                     s["dropped"][name].as_u64().unwrap_or(0),
                     q("lateness_ns"),
                     q("exec_ns")
@@ -449,6 +449,7 @@ where
     }
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()

@@ -1,0 +1,204 @@
+"""Logs written by rexy, read by the independent PyPI `mcap` reader.
+
+Every log a test writes here is checked the same way (`check_log`): every channel is `json`
+with a `jsonschema` schema, every message is valid against its channel's schema, every block
+channel holds one message per execution of its task, and log time increases on every channel.
+Foxglove messages are checked against the schemas vendored in runtime/log/schemas/.
+
+The logs: each shipped diagram run with `rexy run --sim --log`, a real-time run, runs ended by
+SIGINT and SIGTERM (finished, indexed files), a run ended by SIGKILL (all but about the last
+second readable), and synthetic logs from runtime/log/examples/synthetic_log.rs (every kind of
+output, non-finite values, Foxglove frames and cylinders).
+"""
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import jsonschema
+import pytest
+from mcap.reader import NonSeekingReader, make_reader
+
+ROOT = Path(__file__).resolve().parents[2]
+SCHEMAS = ROOT / "runtime" / "log" / "schemas"
+REXY = os.environ.get("REXY_BIN", str(ROOT / "target" / "debug" / "rexy"))
+DIAGRAMS = sorted((ROOT / "diagrams").glob("*.toml"))
+
+
+def rexy(*args, **kw):
+    return subprocess.run([REXY, *args], capture_output=True, text=True, **kw)
+
+
+def read_metadata(path):
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+
+
+def check_log(path, expect_counts=True):
+    """Checks one finished log; returns {topic: [messages]}."""
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None, f"{path}: no summary (not finished)"
+        validators = {}
+        for sid, schema in summary.schemas.items():
+            assert schema.encoding == "jsonschema", schema.name
+            doc = json.loads(schema.data)
+            assert doc.get("type") == "object", schema.name
+            jsonschema.Draft202012Validator.check_schema(doc)
+            validators[sid] = jsonschema.Draft202012Validator(doc)
+        topics = {}
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "json", ch.topic
+            assert ch.schema_id in validators, ch.topic
+        last_time = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            data = json.loads(message.data)
+            validators[channel.schema_id].validate(data)
+            assert message.log_time == message.publish_time
+            prev = last_time.get(channel.topic)
+            assert prev is None or message.log_time > prev, f"{channel.topic}: log time does not increase"
+            last_time[channel.topic] = message.log_time
+            topics.setdefault(channel.topic, []).append(data)
+    # Foxglove well-known schemas: the vendored definitions.
+    for name in ("FrameTransform", "SceneUpdate"):
+        vendored = jsonschema.Draft202012Validator(json.loads((SCHEMAS / f"{name}.json").read_text()))
+        for ch in summary.channels.values():
+            if summary.schemas[ch.schema_id].name == f"foxglove.{name}":
+                for m in topics.get(ch.topic, []):
+                    vendored.validate(m)
+    if expect_counts:
+        meta = read_metadata(path)
+        stats = json.loads(meta["rexy.stats"]["json"])
+        ticks = {t["name"]: t["ticks"] for t in stats["tasks"]}
+        dropped = stats.get("dropped", {})
+        for ch in summary.channels.values():
+            schema = summary.schemas[ch.schema_id].name
+            task = ch.topic.split("/")[1]
+            if schema.startswith("rexy.") and schema not in ("rexy.Event", "rexy.TaskTiming"):
+                n = len(topics.get(ch.topic, []))
+                assert n + dropped.get(task, 0) == ticks[task], f"{ch.topic}: {n} messages for {ticks[task]} ticks"
+                assert dropped.get(task, 0) == 0, f"{task}: {dropped[task]} ticks dropped"
+            if schema == "rexy.TaskTiming":
+                task = ch.topic.split("/")[2]
+                assert len(topics.get(ch.topic, [])) == ticks[task]
+        assert "toml" in meta["rexy.diagram"]
+    return topics
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    out = tmp_path_factory.mktemp("synthetic")
+    subprocess.run(
+        ["cargo", "run", "-q", "-p", "rexy-log", "--example", "synthetic_log", "--", str(out)],
+        cwd=ROOT, check=True, capture_output=True,
+    )
+    return out
+
+
+@pytest.mark.parametrize("name", ["synthetic_sim.mcap", "synthetic_rt.mcap"])
+def test_synthetic_logs(synthetic, name):
+    path = synthetic / name
+    meta = read_metadata(path)
+    stats = json.loads(meta["rexy.stats"]["json"])
+    assert stats["dropped"] == {"fast": 0, "slow": 0}
+    topics = check_log(path, expect_counts=False)
+    assert len(topics["/fast/b0"]) == 3000 and len(topics["/slow/b0"]) == 300
+    assert len(topics["/rexy/fast/timing"]) == 3000
+    m = topics["/fast/b1"][5]
+    assert m["y"] is None, "non-finite reals are written as null"
+    assert len(m["T_eb"]) == 4 and len(m["T_eb"][0]) == 4 and len(m["Q"]) == 3
+    assert isinstance(m["ACTIVE"], bool) and isinstance(m["iE"], int)
+    frames = [t for t in topics if "/tf/" in t]
+    # Frames of b0 in both tasks, decimated to 50 Hz: 150 per child frame over 3 s.
+    assert len(frames) == 6 and all(len(topics[t]) == 150 for t in frames), {t: len(topics[t]) for t in frames}
+    assert topics["/fast/b0/scene"][0]["entities"][0]["cylinders"][0]["size"]["z"] == 2.0
+    assert topics["/rexy/events"][0]["text"] == "synthetic event"
+    with open(path, "rb") as f:
+        atts = list(make_reader(f).iter_attachments())
+    assert [a.name for a in atts] == ["robot/dh.csv"]
+
+
+@pytest.mark.parametrize("diagram", DIAGRAMS, ids=[d.stem for d in DIAGRAMS])
+def test_shipped_diagram_sim_log(tmp_path, diagram):
+    log = tmp_path / "run.mcap"
+    r = rexy("run", str(diagram), "--sim", "--duration", "2", "--log", str(log), "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    check_log(log)
+    meta = read_metadata(log)
+    assert meta["rexy.diagram"]["toml"] == diagram.read_text()
+    assert meta["rexy.run"]["mode"] == "sim"
+    # The log alone replays bit for bit.
+    r = rexy("replay", "rerun", str(log))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "identical bit for bit" in r.stdout
+
+
+def test_sim_logs_are_byte_identical(tmp_path):
+    diagram = ROOT / "diagrams" / "demo.toml"
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    for log in (a, b):
+        r = rexy("run", str(diagram), "--sim", "--duration", "3", "--log", str(log), "--quiet")
+        assert r.returncode == 0, r.stderr
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_realtime_log(tmp_path):
+    log = tmp_path / "rt.mcap"
+    r = rexy("run", str(ROOT / "diagrams" / "demo.toml"), "--no-rt", "--duration", "1", "--log", str(log), "--quiet")
+    assert r.returncode == 0, r.stderr
+    check_log(log)
+    meta = read_metadata(log)
+    start = int(meta["rexy.run"]["start_ns"])
+    assert abs(start / 1e9 - time.time()) < 60, "real-time log times are wall clock"
+    with open(log, "rb") as f:
+        first = next(make_reader(f).iter_messages())[2]
+    assert first.log_time >= start
+
+
+def start_run(log):
+    return subprocess.Popen(
+        [REXY, "run", str(ROOT / "diagrams" / "demo.toml"), "--no-rt", "--log", str(log), "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_leaves_a_finished_indexed_file(tmp_path, sig):
+    log = tmp_path / "sig.mcap"
+    p = start_run(log)
+    time.sleep(2.0)
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 0, err
+    topics = check_log(log)
+    assert len(topics["/fast/INTEG_x"]) > 500
+
+
+def test_sigkill_leaves_all_but_the_last_second(tmp_path):
+    log = tmp_path / "kill.mcap"
+    p = start_run(log)
+    # Wait until the run has really started (the log exists and has its first chunk).
+    t0 = time.monotonic()
+    while not log.exists() and time.monotonic() - t0 < 10:
+        time.sleep(0.01)
+    started = time.monotonic()
+    time.sleep(3.5)
+    p.kill()
+    p.wait(timeout=10)
+    ran = time.monotonic() - started
+    times = {}
+    with open(log, "rb") as f:
+        try:
+            for _, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                times.setdefault(channel.topic, []).append(message.log_time)
+        except Exception:
+            pass  # the file ends in the middle of a record: expected after SIGKILL
+    fast = times["/fast/INTEG_x"]
+    covered = (fast[-1] - fast[0]) / 1e9
+    assert covered >= ran - 1.6, f"only {covered:.2f} s of {ran:.2f} s readable"
+    assert len(fast) == len(set(fast)) and fast == sorted(fast)

@@ -181,6 +181,7 @@ impl McapRecorder {
         let mut w = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_threads(0)
+            .compression_level(1)
             .chunk_size(Some(1024 * 1024))
             .library(concat!("rexy-log ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::with_capacity(1 << 16, file))
@@ -220,7 +221,7 @@ impl McapRecorder {
             let layout = task.layout();
             let (fields, scalars) = fields_of(&layout);
             let slots = if opts.sim {
-                256
+                1024
             } else {
                 let per_s = 1e9 / task.period_ns.max(1) as f64;
                 ((per_s * opts.buffer_s).ceil() as usize).clamp(64, 1 << 16)
@@ -310,6 +311,11 @@ impl McapRecorder {
         Ok(McapRecorder { path: path.to_path_buf(), sim: opts.sim, shared, pools, ctrl: tx, thread: Some(thread) })
     }
 
+    /// Samples waiting for the logger thread.
+    pub fn pending(&self) -> usize {
+        self.shared.full.len()
+    }
+
     /// Ticks dropped so far, per task.
     pub fn dropped(&self) -> BTreeMap<String, u64> {
         self.pools.iter().map(|(k, (_, p))| (k.clone(), p.dropped.load(Ordering::Relaxed))).collect()
@@ -385,7 +391,9 @@ impl McapTaskRecorder {
         if !self.sim {
             return None;
         }
-        // Simulated time: wait for the logger (never drop), unless it has gone.
+        // Simulated time: wait for the logger (never drop), unless it has gone. Yield a few
+        // times, then sleep, so the waiting task leaves the CPU to the logger.
+        let mut spins = 0u32;
         loop {
             if let Some(s) = self.free.pop() {
                 return Some(s);
@@ -393,7 +401,12 @@ impl McapTaskRecorder {
             if !self.shared.alive.load(Ordering::Acquire) {
                 return None;
             }
-            std::thread::yield_now();
+            if spins < 8 {
+                spins += 1;
+                std::thread::yield_now();
+            } else {
+                std::thread::sleep(Duration::from_micros(100));
+            }
         }
     }
 }

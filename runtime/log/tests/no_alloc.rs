@@ -1,0 +1,93 @@
+//! `TaskRecorder::record` is on the real-time path: it must not allocate (nor free). A counting
+//! global allocator proves it, in real-time mode and in simulated time, with the logger thread
+//! running (its allocations are not counted: only the recording thread's are).
+
+mod common;
+
+use rexy_log::{LogOptions, McapRecorder};
+use rexy_runtime::record::RunRecorder;
+use rexy_runtime::stats::RunStats;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static EVENTS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    // `try_with`: thread-locals may be gone while a thread shuts down.
+    let _ = COUNTING.try_with(|c| {
+        if c.get() {
+            let _ = EVENTS.try_with(|e| e.set(e.get() + 1));
+        }
+    });
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        note();
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static A: Counting = Counting;
+
+fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    EVENTS.with(|e| e.set(0));
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (r, EVENTS.with(|e| e.get()))
+}
+
+fn check(opts: LogOptions) {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = common::plan(&[("fast", 1_000_000, 20)], true);
+    let mut rec = McapRecorder::create_with(&dir.path().join("a.mcap"), &plan, &opts).unwrap();
+    let mut tr = rec.task_recorder(&plan.layouts()[0]);
+    let mut signals = plan.tasks[0].signals.clone();
+    let mut total = 0;
+    for k in 0..3000u64 {
+        common::fill(&mut signals, k);
+        let info = common::tick(k, 1_000_000);
+        let ((), n) = count(|| tr.record(&info, &signals));
+        total += n;
+        if k % 50 == 0 {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    }
+    assert_eq!(total, 0, "record() allocated or freed {total} times");
+    drop(tr);
+    // At this push rate (far above 1 kHz) the real-time logger may fall behind: the drop path
+    // was then measured too, and the drops are reported by `finish`.
+    let _ = rec.finish(&RunStats::default());
+}
+
+#[test]
+fn record_allocates_nothing_in_real_time() {
+    check(LogOptions::realtime());
+}
+
+#[test]
+fn record_allocates_nothing_in_simulated_time() {
+    check(LogOptions::sim());
+}
+
+#[test]
+fn the_counter_counts() {
+    let (v, n) = count(|| vec![1u8; 10]);
+    assert_eq!(v.len(), 10);
+    assert!(n >= 1);
+}

@@ -90,16 +90,6 @@ def check_log(path, expect_counts=True):
     return topics
 
 
-@pytest.fixture(scope="module")
-def synthetic(tmp_path_factory):
-    out = tmp_path_factory.mktemp("synthetic")
-    subprocess.run(
-        ["cargo", "run", "-q", "-p", "rexy-log", "--example", "synthetic_log", "--", str(out)],
-        cwd=ROOT, check=True, capture_output=True,
-    )
-    return out
-
-
 @pytest.mark.parametrize("name", ["synthetic_sim.mcap", "synthetic_rt.mcap"])
 def test_synthetic_logs(synthetic, name):
     path = synthetic / name

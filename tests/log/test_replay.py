@@ -1,0 +1,100 @@
+"""`rexy replay` on real logs: info, print, export, plot, rerun, and its errors (exit 2)."""
+
+import csv
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+REXY = os.environ.get("REXY_BIN", str(ROOT / "target" / "debug" / "rexy"))
+
+
+def rexy(*args):
+    return subprocess.run([REXY, *args], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    log = tmp_path_factory.mktemp("demo") / "demo.mcap"
+    r = rexy("run", str(ROOT / "diagrams" / "demo.toml"), "--sim", "--duration", "2", "--log", str(log), "--quiet")
+    assert r.returncode == 0, r.stderr
+    return log
+
+
+def test_info_json(demo):
+    r = rexy("replay", "info", str(demo), "--json")
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["finished"] and info["mode"] == "sim"
+    counts = {c["topic"]: c["count"] for c in info["channels"]}
+    assert counts["/fast/INTEG_x"] == 2000 and counts["/slow/GAIN_x"] == 200
+    assert {t["name"]: t["ticks"] for t in info["stats"]["tasks"]} == {"fast": 2000, "slow": 200}
+    text = rexy("replay", "info", str(demo)).stdout
+    assert "/fast/INTEG_x" in text and "run statistics" in text
+
+
+def test_print_json_lines(demo):
+    r = rexy("replay", "print", str(demo), "/slow/GAIN_x")
+    lines = [json.loads(l) for l in r.stdout.splitlines()]
+    assert len(lines) == 200
+    assert [l["log_time"] for l in lines[:3]] == [0, 10_000_000, 20_000_000]
+    assert set(lines[0]["message"]) == {"y"}
+    r = rexy("replay", "print", str(demo), "/fast/INTEG_x", "--limit", "5")
+    assert len(r.stdout.splitlines()) == 5
+
+
+def test_export_flattens_vectors_and_matrices(synthetic, tmp_path):
+    r = rexy("replay", "export", str(synthetic / "synthetic_sim.mcap"), "--out", str(tmp_path), "--topic", "/fast/b1")
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.reader(open(tmp_path / "fast.b1.csv")))
+    header = rows[0]
+    assert header[:5] == ["log_time_ns", "y", "Q[0]", "Q[1]", "Q[2]"]
+    assert "T_eb[0][3]" in header and header[-2:] == ["ACTIVE", "iE"]
+    assert len(rows) == 3001
+    row = dict(zip(header, rows[2]))
+    assert row["log_time_ns"] == "1000000"
+    # T_eb[r][c] = 10 r + c + x with x = 0.001 k + 0.1 i (i = signal index 7, tick 1).
+    assert float(row["T_eb[0][3]"]) == 3.0 + (1 * 0.001 + 7 * 0.1)
+    assert rows[6][header.index("y")] == "", "a non-finite real is an empty cell"
+
+
+def test_plot_png_and_svg(demo, tmp_path):
+    png, svg = tmp_path / "p.png", tmp_path / "p.svg"
+    r = rexy("replay", "plot", str(demo), "/fast/INTEG_x.y", "/slow/GAIN_x.y", "--out", str(png))
+    assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    r = rexy("replay", "plot", str(demo), "/fast/INTEG_x.y", "--out", str(svg), "--from", "0.5", "--to", "1")
+    assert r.returncode == 0, r.stderr
+    assert "<svg" in svg.read_text() and "/fast/INTEG_x.y" in svg.read_text()
+
+
+def test_rerun_reports_the_first_difference(demo):
+    r = rexy("replay", "rerun", str(demo))
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = rexy("replay", "rerun", str(demo), "--set", "fast.CNR_u.ycn=0.25")
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "first difference at t = 0.000000 s" in r.stdout and "/fast/CNR_u field y" in r.stdout
+
+
+@pytest.mark.parametrize(
+    "args, text",
+    [
+        (["info", "/nonexistent.mcap"], "/nonexistent.mcap"),
+        (["print", "{log}", "/fast/nope"], "no topic `/fast/nope`"),
+        (["plot", "{log}", "/fast/INTEG_x.nope", "--out", "{tmp}/x.png"], "no such field"),
+        (["plot", "{log}", "nope", "--out", "{tmp}/x.png"], "TOPIC.FIELD"),
+        (["plot", "{log}", "/fast/INTEG_x.y", "--out", "{tmp}/x.jpg"], ".png or .svg"),
+        (["rerun", "{log}", "--set", "fast.CNR_u"], "TASK.BLOCK.PARAM=VALUE"),
+        (["rerun", "{log}", "--set", "fast.nope.k=1"], "no block `nope`"),
+        (["rerun", "{log}", "--set", "fast.CNR_u.ycn=\"x\""], "does not load"),
+        (["info", "{toml}"], "not an MCAP file"),
+    ],
+)
+def test_bad_input_exits_2(demo, tmp_path, args, text):
+    fill = {"log": str(demo), "tmp": str(tmp_path), "toml": str(ROOT / "diagrams" / "demo.toml")}
+    r = rexy("replay", *[a.format(**fill) for a in args])
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert r.stderr.startswith("error:") and text in r.stderr, r.stderr

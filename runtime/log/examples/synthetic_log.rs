@@ -33,7 +33,11 @@ fn main() {
         }
         trs[0].event(1_000_000, "synthetic event");
         drop(trs);
-        let stats = RunStats { mode: if opts.sim { "sim" } else { "realtime" }.into(), nominal_ns: 3_000_000_000, ..Default::default() };
+        let stats = RunStats {
+            mode: if opts.sim { "sim" } else { "realtime" }.into(),
+            nominal_ns: 3_000_000_000,
+            ..Default::default()
+        };
         rec.finish(&stats).expect("finish");
     }
     println!("{{\"fast\": 3000, \"slow\": 300}}");

@@ -124,7 +124,12 @@ mod tests {
         assert_eq!(v["timestamp"]["nsec"], 500_000_000);
         assert_eq!(v["translation"]["z"], 3.5);
         assert_eq!(v["rotation"]["w"], 1.0);
-        let bad = SceneItem::Frame { parent: "a".into(), child: "b".into(), translation: [f64::NAN, 0.0, 0.0], rotation: [0.0; 4] };
+        let bad = SceneItem::Frame {
+            parent: "a".into(),
+            child: "b".into(),
+            translation: [f64::NAN, 0.0, 0.0],
+            rotation: [0.0; 4],
+        };
         assert!(!frame_transform(&mut b, 0, &bad));
     }
 

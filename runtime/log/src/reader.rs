@@ -45,6 +45,9 @@ pub struct Msg<'a> {
     pub data: &'a [u8],
 }
 
+/// A metadata record: its name and its key-value pairs.
+pub type MetadataRecord = (String, BTreeMap<String, String>);
+
 /// A recorded file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordedFile {
@@ -82,8 +85,12 @@ impl LogFile {
     /// Calls `f` for every message in file order (log time increases per channel). Returns
     /// `None` after the whole file, or `Some(why)` when reading stopped early (a truncated
     /// file: everything before is delivered).
-    pub fn for_each_message(&self, mut f: impl FnMut(&Msg<'_>) -> Result<(), LogError>) -> Result<Option<String>, LogError> {
-        let stream = MessageStream::new_with_options(&self.bytes, Options::IgnoreEndMagic.into()).map_err(|e| self.err(e))?;
+    pub fn for_each_message(
+        &self,
+        mut f: impl FnMut(&Msg<'_>) -> Result<(), LogError>,
+    ) -> Result<Option<String>, LogError> {
+        let stream =
+            MessageStream::new_with_options(&self.bytes, Options::IgnoreEndMagic.into()).map_err(|e| self.err(e))?;
         for m in stream {
             match m {
                 Ok(m) => f(&Msg {
@@ -121,7 +128,8 @@ impl LogFile {
                 add(&mut by_id, c);
             }
         }
-        let stream = MessageStream::new_with_options(&self.bytes, Options::IgnoreEndMagic.into()).map_err(|e| self.err(e))?;
+        let stream =
+            MessageStream::new_with_options(&self.bytes, Options::IgnoreEndMagic.into()).map_err(|e| self.err(e))?;
         let mut stop = None;
         for m in stream {
             match m {
@@ -145,7 +153,7 @@ impl LogFile {
     }
 
     /// Metadata records and attachments, read linearly (works on unfinished files).
-    fn scan(&self) -> (Vec<(String, BTreeMap<String, String>)>, Vec<RecordedFile>) {
+    fn scan(&self) -> (Vec<MetadataRecord>, Vec<RecordedFile>) {
         let mut meta = Vec::new();
         let mut files = Vec::new();
         let Ok(reader) = LinearReader::new_with_options(&self.bytes, Options::IgnoreEndMagic.into()) else {
@@ -167,7 +175,7 @@ impl LogFile {
     }
 
     /// All metadata records, in file order.
-    pub fn metadata(&self) -> Vec<(String, BTreeMap<String, String>)> {
+    pub fn metadata(&self) -> Vec<MetadataRecord> {
         self.scan().0
     }
 

@@ -76,7 +76,13 @@ pub struct LogOptions {
 
 impl LogOptions {
     pub fn realtime() -> Self {
-        Self { sim: false, start_wall_ns: None, buffer_s: 1.0, scene_period_ns: 20_000_000, flush_period_ns: 1_000_000_000 }
+        Self {
+            sim: false,
+            start_wall_ns: None,
+            buffer_s: 1.0,
+            scene_period_ns: 20_000_000,
+            flush_period_ns: 1_000_000_000,
+        }
     }
     pub fn sim() -> Self {
         Self { sim: true, ..Self::realtime() }
@@ -201,7 +207,8 @@ impl McapRecorder {
         let mut files = BTreeMap::new();
         for f in &plan.files {
             files.insert(f.name.clone(), f.path.display().to_string());
-            let media = if f.name.to_ascii_lowercase().ends_with(".csv") { "text/csv" } else { "application/octet-stream" };
+            let media =
+                if f.name.to_ascii_lowercase().ends_with(".csv") { "text/csv" } else { "application/octet-stream" };
             w.attach(&Attachment {
                 log_time: start_ns,
                 create_time: start_ns,
@@ -229,7 +236,12 @@ impl McapRecorder {
             total_slots += slots;
             let free = Arc::new(ArrayQueue::new(slots));
             for _ in 0..slots {
-                let _ = free.push(Box::new(Sample { task: ti, info: TickInfo::default(), dropped: 0, data: vec![0; scalars] }));
+                let _ = free.push(Box::new(Sample {
+                    task: ti,
+                    info: TickInfo::default(),
+                    dropped: 0,
+                    data: vec![0; scalars],
+                }));
             }
             let dropped = Arc::new(AtomicU64::new(0));
             let mut blocks = Vec::new();
@@ -267,9 +279,8 @@ impl McapRecorder {
                 });
                 blocks.push(BlockEnc { name: b.name.clone(), channel: cid, seq: 0, ports: ports_enc, scene });
             }
-            let timing_schema = w
-                .add_schema("rexy.TaskTiming", "jsonschema", TIMING_SCHEMA.as_bytes())
-                .map_err(mcap_err(path))?;
+            let timing_schema =
+                w.add_schema("rexy.TaskTiming", "jsonschema", TIMING_SCHEMA.as_bytes()).map_err(mcap_err(path))?;
             let timing_channel = w
                 .add_channel(timing_schema, &timing_topic(&layout.task), "json", &BTreeMap::new())
                 .map_err(mcap_err(path))?;
@@ -284,7 +295,8 @@ impl McapRecorder {
             pools.insert(layout.task.clone(), (ti, TaskPool { free, dropped, fields, taken: false }));
         }
         let ev_schema = w.add_schema("rexy.Event", "jsonschema", EVENT_SCHEMA.as_bytes()).map_err(mcap_err(path))?;
-        let events_channel = w.add_channel(ev_schema, EVENTS_TOPIC, "json", &BTreeMap::new()).map_err(mcap_err(path))?;
+        let events_channel =
+            w.add_channel(ev_schema, EVENTS_TOPIC, "json", &BTreeMap::new()).map_err(mcap_err(path))?;
 
         let shared = Arc::new(Shared { full: ArrayQueue::new(total_slots.max(1)), alive: AtomicBool::new(true) });
         let (tx, rx) = mpsc::channel();
@@ -304,10 +316,7 @@ impl McapRecorder {
             shared: shared.clone(),
             rx,
         };
-        let thread = std::thread::Builder::new()
-            .name("rexy-logger".into())
-            .spawn(move || logger.run())
-            .map_err(io)?;
+        let thread = std::thread::Builder::new().name("rexy-logger".into()).spawn(move || logger.run()).map_err(io)?;
         Ok(McapRecorder { path: path.to_path_buf(), sim: opts.sim, shared, pools, ctrl: tx, thread: Some(thread) })
     }
 
@@ -518,7 +527,9 @@ struct Logger {
 fn push_value(buf: &mut Vec<u8>, ty: SignalType, data: &[u64]) {
     let real = |i: usize| data.get(i).map(|b| f64::from_bits(*b)).unwrap_or(f64::NAN);
     match ty {
-        SignalType::Bool => buf.extend_from_slice(if data.first().copied().unwrap_or(0) != 0 { b"true" } else { b"false" }),
+        SignalType::Bool => {
+            buf.extend_from_slice(if data.first().copied().unwrap_or(0) != 0 { b"true" } else { b"false" })
+        }
         SignalType::Int => json::push_i64(buf, data.first().copied().unwrap_or(0) as i64),
         SignalType::Real => json::push_f64(buf, real(0)),
         SignalType::Vector(n) => {
@@ -632,7 +643,11 @@ impl Logger {
     fn write(&mut self, channel: u16, seq: u32, t: u64, data_from_buf: bool, data: &[u8]) {
         let Some(w) = self.w.as_mut() else { return };
         let header = MessageHeader { channel_id: channel, sequence: seq, log_time: t, publish_time: t };
-        let r = if data_from_buf { w.write_to_known_channel(&header, &self.buf) } else { w.write_to_known_channel(&header, data) };
+        let r = if data_from_buf {
+            w.write_to_known_channel(&header, &self.buf)
+        } else {
+            w.write_to_known_channel(&header, data)
+        };
         if let Err(e) = r {
             self.fail(e);
         }
@@ -743,9 +758,14 @@ impl Logger {
             let cid = match sc.frames_channels.get(child) {
                 Some(c) => *c,
                 None => match w
-                    .add_schema(foxglove::FRAME_TRANSFORM_NAME, "jsonschema", foxglove::FRAME_TRANSFORM_SCHEMA.as_bytes())
-                    .and_then(|sid| w.add_channel(sid, &format!("/{task}/{}/tf/{child}", b.name), "json", &BTreeMap::new()))
-                {
+                    .add_schema(
+                        foxglove::FRAME_TRANSFORM_NAME,
+                        "jsonschema",
+                        foxglove::FRAME_TRANSFORM_SCHEMA.as_bytes(),
+                    )
+                    .and_then(|sid| {
+                        w.add_channel(sid, &format!("/{task}/{}/tf/{child}", b.name), "json", &BTreeMap::new())
+                    }) {
                     Ok(c) => *sc.frames_channels.entry(child.clone()).or_insert(c),
                     Err(e) => {
                         err = Some(e);
@@ -769,7 +789,9 @@ impl Logger {
                     Some(c) => Ok(c),
                     None => w
                         .add_schema(foxglove::SCENE_UPDATE_NAME, "jsonschema", foxglove::SCENE_UPDATE_SCHEMA.as_bytes())
-                        .and_then(|sid| w.add_channel(sid, &format!("/{task}/{}/scene", b.name), "json", &BTreeMap::new()))
+                        .and_then(|sid| {
+                            w.add_channel(sid, &format!("/{task}/{}/scene", b.name), "json", &BTreeMap::new())
+                        })
                         .inspect(|c| sc.scene_channel = Some(*c)),
                 };
                 match cid {
@@ -815,7 +837,9 @@ impl Logger {
             meta.insert(format!("dropped.{task}"), n.to_string());
         }
         if let Some(w) = self.w.as_mut() {
-            let r = w.write_metadata(&Metadata { name: META_STATS.into(), metadata: meta }).and_then(|_| w.finish().map(|_| ()));
+            let r = w
+                .write_metadata(&Metadata { name: META_STATS.into(), metadata: meta })
+                .and_then(|_| w.finish().map(|_| ()));
             if let Err(e) = r {
                 self.fail(e);
             }
@@ -831,7 +855,12 @@ impl Logger {
             Some(e) => Err(format!("writing the log failed: {e}")),
             None if total > 0 => Err(format!(
                 "the logger fell behind and dropped {total} tick(s) ({}); the log is finished and records the drops",
-                dropped.iter().filter(|(_, n)| **n > 0).map(|(t, n)| format!("{t}: {n}")).collect::<Vec<_>>().join(", ")
+                dropped
+                    .iter()
+                    .filter(|(_, n)| **n > 0)
+                    .map(|(t, n)| format!("{t}: {n}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )),
             None => Ok(()),
         }

@@ -47,7 +47,9 @@ impl ParamSet {
         };
         let (lhs, value) = s.split_once('=').ok_or_else(bad)?;
         let mut parts = lhs.trim().splitn(3, '.');
-        let (Some(task), Some(block), Some(param)) = (parts.next(), parts.next(), parts.next()) else { return Err(bad()) };
+        let (Some(task), Some(block), Some(param)) = (parts.next(), parts.next(), parts.next()) else {
+            return Err(bad());
+        };
         if task.is_empty() || block.is_empty() || param.is_empty() {
             return Err(bad());
         }
@@ -57,8 +59,9 @@ impl ParamSet {
 
 /// Applies parameter changes to a diagram's TOML text, keeping everything else as written.
 pub fn apply_sets(toml: &str, sets: &[ParamSet]) -> Result<String, ReplayError> {
-    let mut doc: toml_edit::DocumentMut =
-        toml.parse().map_err(|e| ReplayError::Invalid(format!("the diagram stored in the log is not valid TOML: {e}")))?;
+    let mut doc: toml_edit::DocumentMut = toml
+        .parse()
+        .map_err(|e| ReplayError::Invalid(format!("the diagram stored in the log is not valid TOML: {e}")))?;
     for s in sets {
         let value: toml_edit::Value = s.value.parse().unwrap_or_else(|_| toml_edit::Value::from(s.value.as_str()));
         let tasks = doc
@@ -67,20 +70,26 @@ pub fn apply_sets(toml: &str, sets: &[ParamSet]) -> Result<String, ReplayError> 
             .ok_or_else(|| ReplayError::Invalid("the diagram stored in the log has no [[task]]".into()))?;
         let names: Vec<String> =
             tasks.iter().filter_map(|t| t.get("name").and_then(|n| n.as_str()).map(String::from)).collect();
-        let task = tasks
-            .iter_mut()
-            .find(|t| t.get("name").and_then(|n| n.as_str()) == Some(s.task.as_str()))
-            .ok_or_else(|| ReplayError::Invalid(format!("--set: no task `{}` (tasks: {})", s.task, names.join(", "))))?;
-        let blocks = task.get_mut("block").and_then(|b| b.as_array_of_tables_mut()).ok_or_else(|| {
-            ReplayError::Invalid(format!("--set: task `{}` has no blocks", s.task))
-        })?;
+        let task =
+            tasks.iter_mut().find(|t| t.get("name").and_then(|n| n.as_str()) == Some(s.task.as_str())).ok_or_else(
+                || ReplayError::Invalid(format!("--set: no task `{}` (tasks: {})", s.task, names.join(", "))),
+            )?;
+        let blocks = task
+            .get_mut("block")
+            .and_then(|b| b.as_array_of_tables_mut())
+            .ok_or_else(|| ReplayError::Invalid(format!("--set: task `{}` has no blocks", s.task)))?;
         let bnames: Vec<String> =
             blocks.iter().filter_map(|t| t.get("name").and_then(|n| n.as_str()).map(String::from)).collect();
         let block = blocks
             .iter_mut()
             .find(|b| b.get("name").and_then(|n| n.as_str()) == Some(s.block.as_str()))
             .ok_or_else(|| {
-                ReplayError::Invalid(format!("--set: task `{}` has no block `{}` (blocks: {})", s.task, s.block, bnames.join(", ")))
+                ReplayError::Invalid(format!(
+                    "--set: task `{}` has no block `{}` (blocks: {})",
+                    s.task,
+                    s.block,
+                    bnames.join(", ")
+                ))
             })?;
         if !block.contains_key("params") {
             block.insert("params", toml_edit::value(toml_edit::InlineTable::new()));
@@ -204,7 +213,11 @@ fn first_field_difference(a: &[u8], b: &[u8]) -> (String, String, String) {
 }
 
 /// Compares two logs over nominal times below `until_ns`: every topic, every message, in order.
-pub fn compare(original: &LogFile, rerun: &LogFile, until_ns: u64) -> Result<(Option<Difference>, u64, usize), LogError> {
+pub fn compare(
+    original: &LogFile,
+    rerun: &LogFile,
+    until_ns: u64,
+) -> Result<(Option<Difference>, u64, usize), LogError> {
     let (da, n) = digest(original, until_ns)?;
     let (db, _) = digest(rerun, until_ns)?;
     let empty = Vec::new();
@@ -265,15 +278,17 @@ pub fn rerun(log: &LogFile, registry: &Registry, sets: &[ParamSet], out: &Path) 
     let (path, toml) = log.diagram()?;
     let text = apply_sets(&toml, sets)?;
     let files = log.recorded_files();
-    let plan = load_str(&path, &text, registry, &files)
-        .map_err(|e| ReplayError::Invalid(format!("the diagram stored in {} does not load: {e}", log.path.display())))?;
+    let plan = load_str(&path, &text, registry, &files).map_err(|e| {
+        ReplayError::Invalid(format!("the diagram stored in {} does not load: {e}", log.path.display()))
+    })?;
     let duration_ns = log_duration(log)?;
     if duration_ns == 0 {
         return Err(ReplayError::Invalid(format!("{}: the log holds no messages to compare", log.path.display())));
     }
     let recorder = McapRecorder::create_with(out, &plan, &LogOptions::sim())?;
     let opts = RunOptions { duration_ns: Some(duration_ns), ..Default::default() };
-    run_sim(plan, &opts, Some(Box::new(recorder))).map_err(|e| ReplayError::Failed(format!("the re-run failed: {e}")))?;
+    run_sim(plan, &opts, Some(Box::new(recorder)))
+        .map_err(|e| ReplayError::Failed(format!("the re-run failed: {e}")))?;
     let new = LogFile::open(out)?;
     let (difference, messages, topics) = compare(log, &new, duration_ns)?;
     Ok(RerunReport { duration_ns, messages, topics, difference })
@@ -287,7 +302,9 @@ mod tests {
 
     #[test]
     fn set_edits_only_the_named_parameter() {
-        let out = apply_sets(TOML, &[ParamSet::parse("fast.g.k=3.5").unwrap(), ParamSet::parse("fast.c.ycn = 1").unwrap()]).unwrap();
+        let out =
+            apply_sets(TOML, &[ParamSet::parse("fast.g.k=3.5").unwrap(), ParamSet::parse("fast.c.ycn = 1").unwrap()])
+                .unwrap();
         assert!(out.contains("params = { k = 3.5 }"), "{out}");
         assert!(out.contains("# gain"));
         let doc: toml::Value = toml::from_str(&out).unwrap();

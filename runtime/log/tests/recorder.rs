@@ -4,9 +4,9 @@
 mod common;
 
 use rexy_log::{LogFile, LogOptions, McapRecorder};
+use rexy_runtime::Value;
 use rexy_runtime::record::RunRecorder;
 use rexy_runtime::stats::RunStats;
-use rexy_runtime::Value;
 use serde_json::Value as J;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -27,7 +27,8 @@ fn run(path: &Path, opts: &LogOptions, ticks: u64, with_scene: bool) -> Result<(
     }
     trs[0].event(5_000_000, "block `b1` panicked: test");
     drop(trs);
-    let stats = RunStats { mode: if opts.sim { "sim" } else { "realtime" }.into(), wall_ns: 123_456, ..Default::default() };
+    let stats =
+        RunStats { mode: if opts.sim { "sim" } else { "realtime" }.into(), wall_ns: 123_456, ..Default::default() };
     rec.finish(&stats)
 }
 

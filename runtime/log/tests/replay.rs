@@ -32,7 +32,7 @@ impl Block for Ramp {
         self.0 += 1.0;
         let t = ctx.t_ns as f64 * 1e-9;
         io.set_real(0, self.0);
-        io.set_vector(0 + 1, &[t, t.sin(), t.cos()]);
+        io.set_vector(1, &[t, t.sin(), t.cos()]);
     }
 }
 

@@ -144,8 +144,13 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
     }
     println!("log:      {}{}", log.path.display(), if log.finished() { "" } else { " (unfinished: no summary)" });
     println!("diagram:  {}", diagram.unwrap_or_else(|| "(none recorded)".into()));
-    println!("mode:     {mode}{}", if mode == "realtime" { format!(" (time 0 = {start} ns since the Unix epoch)") } else { String::new() });
-    let (t0, t1) = ch.iter().fold((u64::MAX, 0), |(a, b), c| (a.min(c.first_ns.unwrap_or(u64::MAX)), b.max(c.last_ns.unwrap_or(0))));
+    println!(
+        "mode:     {mode}{}",
+        if mode == "realtime" { format!(" (time 0 = {start} ns since the Unix epoch)") } else { String::new() }
+    );
+    let (t0, t1) = ch
+        .iter()
+        .fold((u64::MAX, 0), |(a, b), c| (a.min(c.first_ns.unwrap_or(u64::MAX)), b.max(c.last_ns.unwrap_or(0))));
     if t0 <= t1 {
         println!("time:     {} s .. {} s (run time)", secs(t0 - start), secs(t1 - start));
     }
@@ -175,7 +180,10 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
                     _ => String::new(),
                 }
             );
-            println!("{:<12} {:>10} {:>9} {:>9} {:>8}  {:>26}  {:>26}", "task", "period", "ticks", "overruns", "dropped", "lateness p50/p99/max [µs]", "exec p50/p99/max [µs]");
+            println!(
+                "{:<12} {:>10} {:>9} {:>9} {:>8}  {:>26}  {:>26}",
+                "task", "period", "ticks", "overruns", "dropped", "lateness p50/p99/max [µs]", "exec p50/p99/max [µs]"
+            );
             for t in s["tasks"].as_array().into_iter().flatten() {
                 let name = t["name"].as_str().unwrap_or("?");
                 let q = |k: &str| {
@@ -284,7 +292,9 @@ fn export(log: &LogFile, out: &Path, topics: &[String]) -> anyhow::Result<ExitCo
             let Some((w, header, _)) = writers.get_mut(m.topic) else { return Ok(()) };
             // Columns follow the first message's fields; a later message missing one leaves it empty.
             let row: Vec<String> = std::iter::once(m.log_time.to_string())
-                .chain(header.iter().map(|h| flat.iter().find(|(k, _)| k == h).map(|(_, v)| cell(v)).unwrap_or_default()))
+                .chain(
+                    header.iter().map(|h| flat.iter().find(|(k, _)| k == h).map(|(_, v)| cell(v)).unwrap_or_default()),
+                )
                 .collect();
             w.write_record(&row)?;
             Ok(())
@@ -309,7 +319,9 @@ fn export(log: &LogFile, out: &Path, topics: &[String]) -> anyhow::Result<ExitCo
 fn split_field<'a>(ch: &[ChannelInfo], spec: &'a str) -> anyhow::Result<(String, &'a str)> {
     let best = ch
         .iter()
-        .filter(|c| spec.len() > c.topic.len() + 1 && spec.starts_with(&c.topic) && spec.as_bytes()[c.topic.len()] == b'.')
+        .filter(|c| {
+            spec.len() > c.topic.len() + 1 && spec.starts_with(&c.topic) && spec.as_bytes()[c.topic.len()] == b'.'
+        })
         .max_by_key(|c| c.topic.len());
     match best {
         Some(c) => Ok((c.topic.clone(), &spec[c.topic.len() + 1..])),
@@ -359,7 +371,8 @@ fn plot(
             }
             let mut k = 0;
             for (name, leaf) in &flat {
-                let hit = name == path || name.starts_with(&format!("{path}[")) || name.starts_with(&format!("{path}."));
+                let hit =
+                    name == path || name.starts_with(&format!("{path}[")) || name.starts_with(&format!("{path}."));
                 if !hit {
                     continue;
                 }
@@ -380,11 +393,15 @@ fn plot(
     .map_err(|e| invalid(e.to_string()))?;
     for (i, s) in series.iter().enumerate() {
         if s.is_empty() {
-            return Err(invalid(format!("`{}`: no such field in any message of `{}` in the time range", fields[i], wanted[i].0)));
+            return Err(invalid(format!(
+                "`{}`: no such field in any message of `{}` in the time range",
+                fields[i], wanted[i].0
+            )));
         }
     }
     let all: Vec<Series> = series.into_iter().flatten().collect();
-    let title = title.unwrap_or_else(|| log.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default());
+    let title =
+        title.unwrap_or_else(|| log.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default());
     if ext.as_deref() == Some("svg") {
         let root = plotters::prelude::SVGBackend::new(out, size);
         draw(root, &all, &title).map_err(|e| anyhow::anyhow!("drawing {}: {e}", out.display()))?;
@@ -433,7 +450,9 @@ where
         let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
         for &p in pts {
             if p.1.is_finite() {
-                segments.last_mut().map(|s| s.push(p));
+                if let Some(s) = segments.last_mut() {
+                    s.push(p);
+                }
             } else if segments.last().is_some_and(|s| !s.is_empty()) {
                 segments.push(Vec::new());
             }
@@ -442,7 +461,8 @@ where
         for seg in segments.into_iter().filter(|s| !s.is_empty()) {
             let a = chart.draw_series(LineSeries::new(seg, color.stroke_width(2))).map_err(|e| e.to_string())?;
             if first {
-                a.label(name.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                a.label(name.clone())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
                 first = false;
             }
         }
@@ -459,7 +479,8 @@ where
 }
 
 fn rerun(log: &LogFile, sets: &[String], out: Option<PathBuf>) -> anyhow::Result<ExitCode> {
-    let sets: Vec<ParamSet> = sets.iter().map(|s| ParamSet::parse(s)).collect::<Result<_, _>>().map_err(|e| invalid(e.to_string()))?;
+    let sets: Vec<ParamSet> =
+        sets.iter().map(|s| ParamSet::parse(s)).collect::<Result<_, _>>().map_err(|e| invalid(e.to_string()))?;
     let (keep, path) = match out {
         Some(p) => (true, p),
         None => (false, std::env::temp_dir().join(format!("rexy-rerun-{}.mcap", std::process::id()))),

@@ -127,7 +127,7 @@ pub fn fill(signals: &mut [Value], k: u64) {
                     }
                 }
             }
-            Value::Bool(b) => *b = k % 2 == 0,
+            Value::Bool(b) => *b = k.is_multiple_of(2),
             Value::Int(n) => *n = k as i64 - 7,
         }
     }

@@ -1,5 +1,6 @@
-//! Lean JSON writing into reused byte buffers: numbers through `ryu` / `itoa`, strings escaped,
-//! and the JSON Schema of a block's outputs. No `serde_json::Value` trees on the logging path.
+//! Lean JSON writing into reused byte buffers: reals through `zmij` (shortest round-trip
+//! decimal, like `ryu` but faster), integers through `itoa`, strings escaped; and the JSON
+//! Schema of a block's outputs. No `serde_json::Value` trees on the logging path.
 //!
 //! JSON has no NaN or infinity: a non-finite real is written as `null`, and every real in a
 //! `rexy.*` schema is typed `["number", "null"]` so such messages stay valid.
@@ -10,7 +11,7 @@ use rexy_runtime::SignalType;
 #[inline]
 pub fn push_f64(buf: &mut Vec<u8>, x: f64) {
     if x.is_finite() {
-        let mut b = ryu::Buffer::new();
+        let mut b = zmij::Buffer::new();
         buf.extend_from_slice(b.format_finite(x).as_bytes());
     } else {
         buf.extend_from_slice(b"null");
@@ -187,5 +188,37 @@ mod tests {
         assert_eq!(s["properties"]["T"]["items"]["maxItems"], 2);
         assert_eq!(s["properties"]["OK"]["type"], "boolean");
         assert_eq!(s["required"].as_array().unwrap().len(), 5);
+    }
+}
+
+#[cfg(test)]
+mod format_tests {
+    use super::*;
+
+    /// Every form the formatter produces is JSON, and reads back to the same bits.
+    #[test]
+    fn formatter_output_is_json_and_round_trips() {
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut b = Vec::new();
+        for i in 0..200_000u64 {
+            // xorshift over all bit patterns, plus integers and small decimals
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = match i % 4 {
+                0 => f64::from_bits(x),
+                1 => (x % 2001) as f64 - 1000.0,
+                2 => (x % 100_000) as f64 * 1e-3,
+                _ => (x as f64) * 1e-300,
+            };
+            if !v.is_finite() {
+                continue;
+            }
+            b.clear();
+            push_f64(&mut b, v);
+            let back: f64 =
+                serde_json::from_slice(&b).unwrap_or_else(|e| panic!("{}: {e}", String::from_utf8_lossy(&b)));
+            assert_eq!(back.to_bits(), v.to_bits(), "{}", String::from_utf8_lossy(&b));
+        }
     }
 }

@@ -1,7 +1,8 @@
 //! Re-running a log: the diagram stored in a log is loaded again (its TOML, optionally with
 //! parameters changed through `toml_edit`, and the files recorded in the log), run in simulated
 //! time for the same nominal duration to a new log, and the two logs are compared signal by
-//! signal, bit for bit, reporting the first difference (topic, field, time).
+//! signal, bit for bit, reporting the first difference (topic, field, time). Every topic is
+//! compared (block outputs, Foxglove scene messages, events) except the timing channels.
 //!
 //! Values are compared as they are logged: reals by their shortest round-trip decimal (so equal
 //! text means equal bits), non-finite reals as `null` (NaN and infinities are not told apart).
@@ -150,7 +151,7 @@ fn digest(log: &LogFile, until_ns: u64) -> Result<(Digest, u64), LogError> {
     let mut n = 0;
     log.for_each_message(|m| {
         let t = m.log_time.saturating_sub(start);
-        if t < until_ns {
+        if t < until_ns && !is_timing(m.topic) {
             let mut h = DefaultHasher::new();
             m.data.hash(&mut h);
             d.entry(m.topic.to_string()).or_default().push((t, h.finish()));
@@ -159,6 +160,12 @@ fn digest(log: &LogFile, until_ns: u64) -> Result<(Digest, u64), LogError> {
         Ok(())
     })?;
     Ok((d, n))
+}
+
+/// Timing channels (`/rexy/{task}/timing`) hold measurements of the machine, not signals: a
+/// real-time log's execution times never match a re-run, so they are not compared.
+fn is_timing(topic: &str) -> bool {
+    topic.starts_with("/rexy/") && topic.ends_with("/timing")
 }
 
 fn nth_message(log: &LogFile, topic: &str, index: usize) -> Result<Option<Vec<u8>>, LogError> {

@@ -97,8 +97,8 @@ fn rerun_without_changes_finds_no_difference_even_without_the_files() {
     let report = rerun(&log, &registry(), &[], &dir.path().join("again.mcap")).unwrap();
     assert_eq!(report.duration_ns, 1_500_000_000);
     assert!(report.difference.is_none(), "{:?}", report.difference);
-    // 1500 fast ticks × (2 blocks + timing) + 150 slow ticks × (1 block + timing).
-    assert_eq!(report.messages, 1500 * 3 + 150 * 2);
+    // 1500 fast ticks × 2 blocks + 150 slow ticks × 1 block (timing channels are not compared).
+    assert_eq!(report.messages, 1500 * 2 + 150);
     // Byte-identical, in fact.
     assert_eq!(std::fs::read(&log_path).unwrap(), std::fs::read(dir.path().join("again.mcap")).unwrap());
 }

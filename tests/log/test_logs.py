@@ -100,12 +100,17 @@ def test_synthetic_logs(synthetic, name):
     assert len(topics["/fast/b0"]) == 3000 and len(topics["/slow/b0"]) == 300
     assert len(topics["/rexy/fast/timing"]) == 3000
     m = topics["/fast/b1"][5]
-    assert m["y"] is None, "non-finite reals are written as null"
+    assert "y" not in m, "a non-finite scalar real is left out"
+    assert topics["/fast/b1"][3]["Q"][1] is None, "a non-finite element is null"
     assert len(m["T_eb"]) == 4 and len(m["T_eb"][0]) == 4 and len(m["Q"]) == 3
     assert isinstance(m["ACTIVE"], bool) and isinstance(m["iE"], int)
     frames = [t for t in topics if "/tf/" in t]
-    # Frames of b0 in both tasks, decimated to 50 Hz: 150 per child frame over 3 s.
-    assert len(frames) == 6 and all(len(topics[t]) == 150 for t in frames), {t: len(topics[t]) for t in frames}
+    # Frames of b0 in both tasks, decimated to 50 Hz: 150 per child frame over 3 s, less the
+    # frames whose translation was infinite (Q[1] at fast ticks 1160, 2940, slow ticks 92, 270).
+    counts = {t: len(topics[t]) for t in frames}
+    assert len(frames) == 6 and counts.pop("/fast/b0/tf/b0_link1") == 148, counts
+    assert counts.pop("/slow/b0/tf/b0_link1") == 148, counts
+    assert all(n == 150 for n in counts.values()), counts
     assert topics["/fast/b0/scene"][0]["entities"][0]["cylinders"][0]["size"]["z"] == 2.0
     assert topics["/rexy/events"][0]["text"] == "synthetic event"
     with open(path, "rb") as f:

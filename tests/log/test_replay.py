@@ -59,6 +59,7 @@ def test_export_flattens_vectors_and_matrices(synthetic, tmp_path):
     # T_eb[r][c] = 10 r + c + x with x = 0.001 k + 0.1 i (i = signal index 7, tick 1).
     assert float(row["T_eb[0][3]"]) == 3.0 + (1 * 0.001 + 7 * 0.1)
     assert rows[6][header.index("y")] == "", "a non-finite real is an empty cell"
+    assert rows[4][header.index("Q[1]")] == "", "a non-finite element is an empty cell"
 
 
 def test_plot_png_and_svg(demo, tmp_path):

@@ -2,8 +2,10 @@
 //! decimal, like `ryu` but faster), integers through `itoa`, strings escaped; and the JSON
 //! Schema of a block's outputs. No `serde_json::Value` trees on the logging path.
 //!
-//! JSON has no NaN or infinity: a non-finite real is written as `null`, and every real in a
-//! `rexy.*` schema is typed `["number", "null"]` so such messages stay valid.
+//! JSON has no NaN or infinity. A vector or matrix element that is not finite is written as
+//! `null` (its schema allows it); a scalar real port that is not finite is left out of that
+//! message (scalar reals are not `required`), because Foxglove's schema reader accepts only one
+//! type per property, so a scalar cannot be typed `["number", "null"]`.
 
 use rexy_runtime::SignalType;
 
@@ -82,26 +84,40 @@ pub struct PortSchema<'a> {
     pub description: String,
 }
 
-const REAL: &str = r#"{"type":["number","null"]}"#;
+/// An element of a vector or matrix row: a number, or `null` when not finite.
+const ELEMENT: &str = r#"{"type":["number","null"]}"#;
 
+/// Schemas are written so that both a JSON Schema 2020-12 validator and Foxglove's schema
+/// reader accept them. Foxglove's reader wants one `type` string per property and an `items`
+/// with a scalar type, and knows no arrays of arrays; a validator applies `prefixItems` (one
+/// schema per element) and `items` only past them. So a vector is
+/// `{"type":"array","items":{"type":"number"},"prefixItems":[element x n],"minItems":n,"maxItems":n}`
+/// (elements may be `null`), and a matrix the same with one row schema per row.
 fn push_type_schema(buf: &mut Vec<u8>, ty: SignalType) {
     match ty {
         SignalType::Bool => buf.extend_from_slice(br#"{"type":"boolean""#),
         SignalType::Int => buf.extend_from_slice(br#"{"type":"integer""#),
-        SignalType::Real => buf.extend_from_slice(br#"{"type":["number","null"]"#),
-        SignalType::Vector(n) => {
-            buf.extend_from_slice(br#"{"type":"array","items":"#);
-            buf.extend_from_slice(REAL.as_bytes());
-            push_len(buf, n);
-        }
-        SignalType::Matrix(r, c) => {
-            buf.extend_from_slice(br#"{"type":"array","items":{"type":"array","items":"#);
-            buf.extend_from_slice(REAL.as_bytes());
-            push_len(buf, c);
-            buf.push(b'}');
-            push_len(buf, r);
-        }
+        SignalType::Real => buf.extend_from_slice(br#"{"type":"number""#),
+        SignalType::Vector(n) => push_array(buf, n, |b| b.extend_from_slice(ELEMENT.as_bytes())),
+        SignalType::Matrix(r, c) => push_array(buf, r, |b| {
+            push_array(b, c, |b| b.extend_from_slice(ELEMENT.as_bytes()));
+            b.push(b'}');
+        }),
     }
+}
+
+/// `{"type":"array","items":{"type":"number"},"prefixItems":[...n...],"minItems":n,"maxItems":n`
+/// (left open for a description).
+fn push_array(buf: &mut Vec<u8>, n: usize, element: impl Fn(&mut Vec<u8>)) {
+    buf.extend_from_slice(br#"{"type":"array","items":{"type":"number"},"prefixItems":["#);
+    for i in 0..n {
+        if i > 0 {
+            buf.push(b',');
+        }
+        element(buf);
+    }
+    buf.push(b']');
+    push_len(buf, n);
 }
 
 fn push_len(buf: &mut Vec<u8>, n: usize) {
@@ -134,8 +150,9 @@ pub fn block_schema(title: &str, description: &str, ports: &[PortSchema<'_>]) ->
         }
         buf.push(b'}');
     }
+    // A scalar real that is not finite is left out of its message (see the module docs).
     buf.extend_from_slice(b"},\"required\":[");
-    for (i, p) in ports.iter().enumerate() {
+    for (i, p) in ports.iter().filter(|p| p.ty != SignalType::Real).enumerate() {
         if i > 0 {
             buf.push(b',');
         }
@@ -183,11 +200,15 @@ mod tests {
         ];
         let s: serde_json::Value = serde_json::from_slice(&block_schema("rexy.X", "", &ports)).unwrap();
         assert_eq!(s["type"], "object");
+        assert_eq!(s["properties"]["y"]["type"], "number");
         assert_eq!(s["properties"]["Q"]["maxItems"], 3);
+        assert_eq!(s["properties"]["Q"]["items"]["type"], "number", "what Foxglove reads");
+        assert_eq!(s["properties"]["Q"]["prefixItems"].as_array().unwrap().len(), 3);
         assert_eq!(s["properties"]["T"]["maxItems"], 4);
-        assert_eq!(s["properties"]["T"]["items"]["maxItems"], 2);
+        assert_eq!(s["properties"]["T"]["prefixItems"][0]["maxItems"], 2);
+        assert_eq!(s["properties"]["T"]["prefixItems"][3]["prefixItems"][1]["type"][1], "null");
         assert_eq!(s["properties"]["OK"]["type"], "boolean");
-        assert_eq!(s["required"].as_array().unwrap().len(), 5);
+        assert_eq!(s["required"], serde_json::json!(["Q", "T", "OK", "iE"]));
     }
 }
 

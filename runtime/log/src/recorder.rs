@@ -688,13 +688,20 @@ impl Logger {
             let b = &mut task_ref.blocks[bi];
             self.buf.clear();
             self.buf.push(b'{');
-            for (i, (key, ty, off)) in b.ports.iter().enumerate() {
-                if i > 0 {
+            let mut first = true;
+            for (key, ty, off) in &b.ports {
+                let end = (off + ty.scalar_count()).min(s.data.len());
+                let data = s.data.get(*off..end).unwrap_or(&[]);
+                // A scalar real that is not finite is left out (JSON has no NaN; json.rs).
+                if *ty == SignalType::Real && !data.first().is_some_and(|b| f64::from_bits(*b).is_finite()) {
+                    continue;
+                }
+                if !first {
                     self.buf.push(b',');
                 }
+                first = false;
                 self.buf.extend_from_slice(key);
-                let end = (off + ty.scalar_count()).min(s.data.len());
-                push_value(&mut self.buf, *ty, s.data.get(*off..end).unwrap_or(&[]));
+                push_value(&mut self.buf, *ty, data);
             }
             self.buf.push(b'}');
             let (cid, seq) = (b.channel, b.seq);

@@ -5,7 +5,8 @@
 //! compared (block outputs, Foxglove scene messages, events) except the timing channels.
 //!
 //! Values are compared as they are logged: reals by their shortest round-trip decimal (so equal
-//! text means equal bits), non-finite reals as `null` (NaN and infinities are not told apart).
+//! text means equal bits); non-finite values are logged as `null` or left out, so NaN and
+//! infinities are not told apart.
 
 use crate::error::LogError;
 use crate::reader::LogFile;

@@ -75,10 +75,13 @@ fn sim_log_holds_every_tick_bit_exact() {
         let (y, q, tm, a, ie) = (&expect[5], &expect[6], &expect[7], &expect[8], &expect[9]);
         match y.as_real() {
             x if x.is_finite() => assert_eq!(m["y"].as_f64().unwrap().to_bits(), x.to_bits()),
-            _ => assert!(m["y"].is_null()),
+            _ => assert!(m.get("y").is_none(), "a non-finite scalar is left out"),
         }
         for (i, x) in q.as_slice().iter().enumerate() {
-            assert_eq!(m["Q"][i].as_f64().unwrap().to_bits(), x.to_bits());
+            match x {
+                x if x.is_finite() => assert_eq!(m["Q"][i].as_f64().unwrap().to_bits(), x.to_bits()),
+                _ => assert!(m["Q"][i].is_null(), "a non-finite element is null"),
+            }
         }
         let Value::Matrix(mat) = tm else { panic!() };
         for r in 0..4 {
@@ -151,11 +154,12 @@ fn scene_extension_writes_foxglove_messages() {
     run(&path, &LogOptions::sim(), 2500, true).unwrap();
     let log = LogFile::open(&path).unwrap();
     let (channels, _) = log.channels().unwrap();
-    // 1 kHz decimated to 50 Hz: 125 scene calls over 2.5 s, one message per frame.
-    for i in 0..3 {
+    // 1 kHz decimated to 50 Hz: 125 scene calls over 2.5 s, one message per frame; at tick
+    // 1160 (a scene tick) Q[1] is infinite, so that one frame of link1 is left out.
+    for (i, n) in [(0, 125), (1, 124), (2, 125)] {
         let frames = channels.iter().find(|c| c.topic == format!("/fast/b0/tf/b0_link{i}")).unwrap();
         assert_eq!(frames.schema_name, "foxglove.FrameTransform");
-        assert_eq!(frames.count, 125);
+        assert_eq!(frames.count, n, "link{i}");
     }
     let scene = channels.iter().find(|c| c.topic == "/fast/b0/scene").unwrap();
     assert_eq!(scene.schema_name, "foxglove.SceneUpdate");

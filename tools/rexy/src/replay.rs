@@ -285,7 +285,13 @@ fn export(log: &LogFile, out: &Path, topics: &[String]) -> anyhow::Result<ExitCo
             if !writers.contains_key(m.topic) {
                 let path = out.join(topic_file(m.topic));
                 let mut w = csv::Writer::from_path(&path).with_context(|| format!("creating {}", path.display()))?;
-                let header: Vec<String> = flat.iter().map(|(k, _)| k.clone()).collect();
+                // rexy schemas give every column (a non-finite scalar may be absent from a
+                // message); other schemas: the first message's fields.
+                let header: Vec<String> = wanted
+                    .iter()
+                    .find(|c| c.topic == m.topic && c.schema_name.starts_with("rexy."))
+                    .and_then(|c| schema_columns(&c.schema))
+                    .unwrap_or_else(|| flat.iter().map(|(k, _)| k.clone()).collect());
                 w.write_record(std::iter::once("log_time_ns".to_string()).chain(header.iter().cloned()))?;
                 writers.insert(m.topic.to_string(), (w, header, path));
             }
@@ -313,6 +319,26 @@ fn export(log: &LogFile, out: &Path, topics: &[String]) -> anyhow::Result<ExitCo
         println!("{topic} -> {} ({} columns)", path.display(), header.len() + 1);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The columns of a rexy schema in port order: `y`, `Q[0]`.., `T_eb[0][0]`.. (rows first).
+fn schema_columns(schema: &[u8]) -> Option<Vec<String>> {
+    fn expand(prefix: &str, p: &J, out: &mut Vec<String>) {
+        match p.get("prefixItems").and_then(|i| i.as_array()) {
+            Some(items) => {
+                for (i, item) in items.iter().enumerate() {
+                    expand(&format!("{prefix}[{i}]"), item, out);
+                }
+            }
+            None => out.push(prefix.to_string()),
+        }
+    }
+    let v: J = serde_json::from_slice(schema).ok()?;
+    let mut out = Vec::new();
+    for (name, p) in v.get("properties")?.as_object()? {
+        expand(name, p, &mut out);
+    }
+    Some(out)
 }
 
 /// `/fast/JOG.Q[0]` -> (`/fast/JOG`, `Q[0]`): the longest topic that prefixes the field.
@@ -386,6 +412,12 @@ fn plot(
                 };
                 series[i][k].1.push((t, y));
                 k += 1;
+            }
+            if k == 0 {
+                // The field is absent from this message (a non-finite scalar): a gap.
+                for se in &mut series[i] {
+                    se.1.push((t, f64::NAN));
+                }
             }
         }
         Ok(())

@@ -117,7 +117,7 @@ pub fn fill(signals: &mut [Value], k: u64) {
             Value::Real(r) => *r = if k % 97 == 5 { f64::NAN } else { x.sin() },
             Value::Vector(q) => {
                 for (n, e) in q.iter_mut().enumerate() {
-                    *e = x + n as f64 / 3.0;
+                    *e = if n == 1 && k % 89 == 3 { f64::INFINITY } else { x + n as f64 / 3.0 };
                 }
             }
             Value::Matrix(m) => {

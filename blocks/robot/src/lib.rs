@@ -1,4 +1,21 @@
-//! (to be written).
+//! # rexy-robot
+//!
+//! Serial-robot kinematics and the two robot blocks of the paper.
+//! - [`model`]: the robot as the user writes it (DH table, compensation, joint limits) parsed
+//!   from CSV with `file:line:col` errors;
+//! - [`kin`]: fixed-size forward kinematics and geometric Jacobian (`Kin<N>`, [`kin::AnyKin`]);
+//! - [`solve`]: allocation-free minimum-norm / damped solutions of `J dq = dx`;
+//! - [`jog`]: the coordinated-jogging algorithm, independent of the block API;
+//! - [`block`]: the `JOG` block, a thin wrapper of [`jog`];
+//! - [`critfcn`]: the `critFcn` block (joint-limit and cylinder-obstacle objective and gradient);
+//! - [`scene`]: what JOG and critFcn add to a log's 3-D scene.
+//!
+//! It knows nothing of diagrams, tasks or logs beyond the block API of `rexy-runtime`.
+
+pub mod kin;
+pub mod model;
+pub mod solve;
+pub mod jog;
 
 /// Registers this crate's block types.
 pub fn register(_r: &mut rexy_runtime::Registry) {}

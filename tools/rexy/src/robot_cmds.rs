@@ -1,26 +1,178 @@
 //! `rexy fk`, `rexy ik` and `rexy bench jog`: robot kinematics from the command line.
+//!
+//! `fk` prints `{"T_eb", "J_eb", "X"}` exactly as `interface.md` fixes; `ik` (our extension)
+//! prints `{"dQ": [...]}`, the JOG algorithm's minimum-norm joint velocity (no optimisation, no
+//! scaling, no limits); `bench jog` times the JOG block's whole step.
 
+use crate::invalid;
 use clap::{Args, Subcommand};
+use rexy_robot::jog::{AnyJog, JogMode, JogParams};
+use rexy_robot::kin::{AnyKin, Frame};
+use rexy_robot::model::{self, Robot};
+use serde_json::json;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Args)]
-pub struct FkArgs {}
+pub struct FkArgs {
+    /// DH table (CSV: d, a, alpha, [theta, type, joint]).
+    #[arg(long)]
+    pub dh: PathBuf,
+    /// Base / end-effector compensation (CSV: frame, x, y, z, gamma, beta, alpha).
+    #[arg(long)]
+    pub comp: Option<PathBuf>,
+    /// Joint positions, comma-separated, one per joint (rad or m).
+    #[arg(long, allow_hyphen_values = true)]
+    pub q: String,
+}
 
 #[derive(Args)]
-pub struct IkArgs {}
+pub struct IkArgs {
+    /// DH table (CSV).
+    #[arg(long)]
+    pub dh: PathBuf,
+    /// Base / end-effector compensation (CSV).
+    #[arg(long)]
+    pub comp: Option<PathBuf>,
+    /// Joint positions, comma-separated, one per joint.
+    #[arg(long, allow_hyphen_values = true)]
+    pub q: String,
+    /// Commanded velocity dX, comma-separated, `--ctrl-dofs` entries (vx vy vz wx wy wz order).
+    #[arg(long, allow_hyphen_values = true)]
+    pub dx: String,
+    /// Number of controlled DoFs m (the first m rows of the jog-frame Jacobian).
+    #[arg(long, default_value_t = 6)]
+    pub ctrl_dofs: usize,
+    /// Frame of dX: world, tool, world-tool (translation in world, rotation in tool) or user.
+    #[arg(long, default_value = "world")]
+    pub mode: String,
+    /// User mode: the 6x6 matrix P (maps the base twist to the controlled rates), 36
+    /// comma-separated values, row by row.
+    #[arg(long, allow_hyphen_values = true)]
+    pub p: Option<String>,
+}
+
+#[derive(Args)]
+pub struct BenchJogArgs {
+    /// DH table (CSV).
+    #[arg(long)]
+    pub dh: PathBuf,
+    /// Base / end-effector compensation (CSV).
+    #[arg(long)]
+    pub comp: Option<PathBuf>,
+    /// Joint limits (CSV: joint, qmin, qmax, [dqmax]).
+    #[arg(long)]
+    pub limits: Option<PathBuf>,
+    /// Number of controlled DoFs.
+    #[arg(long, default_value_t = 6)]
+    pub ctrl_dofs: usize,
+    /// Number of timed steps.
+    #[arg(long, default_value_t = 100_000)]
+    pub steps: u64,
+    /// Turn on the null-space optimisation (with the joint-limit gradient of eq. 10).
+    #[arg(long)]
+    pub optimize: bool,
+}
 
 #[derive(Subcommand)]
 pub enum BenchCmd {
     /// Time the JOG block's whole step.
-    Jog,
+    Jog(BenchJogArgs),
 }
 
-pub fn fk(_a: FkArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("rexy fk is not built yet")
+/// Parses `a,b,c` into numbers; `what` names the option in errors.
+fn numbers(text: &str, what: &str) -> anyhow::Result<Vec<f64>> {
+    text.split(',')
+        .enumerate()
+        .map(|(i, s)| {
+            let s = s.trim();
+            match s.parse::<f64>() {
+                Ok(x) if x.is_finite() => Ok(x),
+                _ => Err(invalid(format!("{what}: value {} (`{s}`) is not a finite number", i + 1))),
+            }
+        })
+        .collect()
 }
-pub fn ik(_a: IkArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("rexy ik is not built yet")
+
+fn load(dh: &std::path::Path, comp: Option<&std::path::Path>, limits: Option<&std::path::Path>) -> anyhow::Result<Robot> {
+    model::load(dh, comp, limits).map_err(|e| invalid(e.to_string()))
 }
-pub fn bench(_c: BenchCmd) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("rexy bench is not built yet")
+
+/// Prints one JSON object on a line; a closed pipe is a failure (exit 1), never a panic.
+fn emit(v: &serde_json::Value) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{v}")?;
+    out.flush()?;
+    Ok(())
+}
+
+fn matrix_rows(t: &Frame) -> serde_json::Value {
+    let m = t.to_matrix();
+    json!((0..4).map(|i| (0..4).map(|k| m[(i, k)]).collect::<Vec<_>>()).collect::<Vec<_>>())
+}
+
+fn check_q(q: &[f64], n: usize, dh: &std::path::Path) -> anyhow::Result<()> {
+    if q.len() != n {
+        return Err(invalid(format!("--q: {} values given, but {} has {n} joints: give one per joint", q.len(), dh.display())));
+    }
+    Ok(())
+}
+
+pub fn fk(a: FkArgs) -> anyhow::Result<ExitCode> {
+    let robot = load(&a.dh, a.comp.as_deref(), None)?;
+    let q = numbers(&a.q, "--q")?;
+    let n = robot.joints();
+    check_q(&q, n, &a.dh)?;
+    let kin = AnyKin::new(&robot).ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
+    let mut jac = vec![0.0; 6 * n];
+    let t = kin.fk_jac_slice(&q, &mut jac).ok_or_else(|| invalid("--q: wrong number of values"))?;
+    let j_rows: Vec<Vec<f64>> = (0..6).map(|r| (0..n).map(|c| jac[c * 6 + r]).collect()).collect();
+    let x = rexy_robot::jog::pose_of(&t);
+    emit(&json!({"T_eb": matrix_rows(&t), "J_eb": j_rows, "X": x}))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
+    let robot = load(&a.dh, a.comp.as_deref(), None)?;
+    let q = numbers(&a.q, "--q")?;
+    let n = robot.joints();
+    check_q(&q, n, &a.dh)?;
+    let dx = numbers(&a.dx, "--dx")?;
+    if !(1..=6).contains(&a.ctrl_dofs) {
+        return Err(invalid(format!("--ctrl-dofs: {} is outside 1..=6", a.ctrl_dofs)));
+    }
+    if dx.len() != a.ctrl_dofs {
+        return Err(invalid(format!("--dx: {} values given, but --ctrl-dofs is {}: give one per controlled DoF", dx.len(), a.ctrl_dofs)));
+    }
+    let mode = JogMode::from_name(&a.mode)
+        .ok_or_else(|| invalid(format!("--mode: `{}` is not one of world, tool, world-tool, user", a.mode)))?;
+    let mut p = Vec::new();
+    match (&a.p, mode) {
+        (Some(text), _) => {
+            let rows = numbers(text, "--p")?;
+            if rows.len() != 36 {
+                return Err(invalid(format!("--p: {} values given, 36 (6x6, row by row) needed", rows.len())));
+            }
+            // Row-major on the command line, column-major inside.
+            p = (0..36).map(|k| rows[(k % 6) * 6 + k / 6]).collect();
+        }
+        (None, JogMode::User) => return Err(invalid("--mode user needs --p (36 values)")),
+        _ => {}
+    }
+    let params = JogParams { ctrl_dofs: a.ctrl_dofs, mode, ..JogParams::default() };
+    let jog = AnyJog::new(&robot, params).ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
+    let (dq, _) = jog.min_norm(&q, &dx, &p).ok_or_else(|| invalid("--q: wrong number of values"))?;
+    emit(&json!({ "dQ": dq }))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn bench(c: BenchCmd) -> anyhow::Result<ExitCode> {
+    match c {
+        BenchCmd::Jog(a) => bench_jog(a),
+    }
+}
+
+fn bench_jog(_a: BenchJogArgs) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("rexy bench jog is not built yet")
 }

@@ -1,0 +1,219 @@
+//! Hot-path kinematics on fixed-size nalgebra types: forward kinematics (eqs. 1-2) with base
+//! and end-effector compensation, and the geometric Jacobian `J_e^b` (eq. 3: rows
+//! `vx vy vz wx wy wz`, base frame, end-effector origin), for revolute and prismatic joints.
+//!
+//! [`Kin<N>`] is const-generic in the joint count; [`AnyKin`] is the enum over the supported
+//! counts 1..=9 that load-time code builds from a [`Robot`]. Nothing here allocates.
+
+use crate::model::{JointType, Robot, MAX_JOINTS};
+use nalgebra::{Matrix3, Matrix4, SMatrix, SVector, Vector3};
+
+/// A rigid transform as rotation and translation (cheaper to compose than a 4x4 matrix).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    pub r: Matrix3<f64>,
+    pub p: Vector3<f64>,
+}
+
+impl Frame {
+    pub fn identity() -> Self {
+        Frame { r: Matrix3::identity(), p: Vector3::zeros() }
+    }
+    /// `self · other`.
+    #[inline]
+    pub fn mul(&self, other: &Frame) -> Frame {
+        Frame { r: self.r * other.r, p: self.p + self.r * other.p }
+    }
+    pub fn to_matrix(&self) -> Matrix4<f64> {
+        let mut m = Matrix4::identity();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.r);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&self.p);
+        m
+    }
+}
+
+/// The kinematics of an `N`-joint serial chain.
+#[derive(Debug, Clone)]
+pub struct Kin<const N: usize> {
+    pub d: [f64; N],
+    pub a: [f64; N],
+    pub theta: [f64; N],
+    pub prismatic: [bool; N],
+    cos_alpha: [f64; N],
+    sin_alpha: [f64; N],
+    pub base: Frame,
+    pub end_eff: Frame,
+}
+
+impl<const N: usize> Kin<N> {
+    /// Builds from a robot with exactly `N` joints (`None` otherwise).
+    pub fn new(robot: &Robot) -> Option<Self> {
+        if robot.dh.len() != N {
+            return None;
+        }
+        let mut k = Kin {
+            d: [0.0; N],
+            a: [0.0; N],
+            theta: [0.0; N],
+            prismatic: [false; N],
+            cos_alpha: [0.0; N],
+            sin_alpha: [0.0; N],
+            base: Frame { r: robot.comp.base.rotation(), p: robot.comp.base.translation() },
+            end_eff: Frame { r: robot.comp.end_eff.rotation(), p: robot.comp.end_eff.translation() },
+        };
+        for (i, row) in robot.dh.iter().enumerate() {
+            k.d[i] = row.d;
+            k.a[i] = row.a;
+            k.theta[i] = row.theta;
+            k.prismatic[i] = row.kind == JointType::Prismatic;
+            k.cos_alpha[i] = row.alpha.cos();
+            k.sin_alpha[i] = row.alpha.sin();
+        }
+        Some(k)
+    }
+
+    /// `T_i^{i-1}` of joint `i` (0-based) at joint position `qi` (eq. 2).
+    #[inline]
+    pub fn link(&self, i: usize, qi: f64) -> Frame {
+        let (th, d) = if self.prismatic[i] { (self.theta[i], self.d[i] + qi) } else { (self.theta[i] + qi, self.d[i]) };
+        let (st, ct) = th.sin_cos();
+        let (ca, sa) = (self.cos_alpha[i], self.sin_alpha[i]);
+        Frame {
+            r: Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
+            p: Vector3::new(self.a[i] * ct, self.a[i] * st, d),
+        }
+    }
+
+    /// `T_e^b` (eq. 1).
+    pub fn fk(&self, q: &SVector<f64, N>) -> Frame {
+        let mut f = self.base;
+        for i in 0..N {
+            f = f.mul(&self.link(i, q[i]));
+        }
+        f.mul(&self.end_eff)
+    }
+
+    /// `T_e^b` and `J_e^b` in one pass.
+    pub fn fk_jac(&self, q: &SVector<f64, N>, jac: &mut SMatrix<f64, 6, N>) -> Frame {
+        let mut z = [Vector3::zeros(); N];
+        let mut o = [Vector3::zeros(); N];
+        let mut f = self.base;
+        for i in 0..N {
+            z[i] = f.r.column(2).into_owned();
+            o[i] = f.p;
+            f = f.mul(&self.link(i, q[i]));
+        }
+        let t_eb = f.mul(&self.end_eff);
+        for i in 0..N {
+            let (v, w) = if self.prismatic[i] { (z[i], Vector3::zeros()) } else { (z[i].cross(&(t_eb.p - o[i])), z[i]) };
+            let mut c = jac.column_mut(i);
+            c[0] = v[0];
+            c[1] = v[1];
+            c[2] = v[2];
+            c[3] = w[0];
+            c[4] = w[1];
+            c[5] = w[2];
+        }
+        t_eb
+    }
+
+    /// The frames `base` (frame 0), each joint frame `1..=N`, then the tool, all in the base
+    /// (`b`) frame: `N + 2` frames written into `out` (no allocation).
+    pub fn frames(&self, q: &SVector<f64, N>, out: &mut [Frame]) {
+        let mut f = self.base;
+        if let Some(o) = out.get_mut(0) {
+            *o = f;
+        }
+        for i in 0..N {
+            f = f.mul(&self.link(i, q[i]));
+            if let Some(o) = out.get_mut(i + 1) {
+                *o = f;
+            }
+        }
+        if let Some(o) = out.get_mut(N + 1) {
+            *o = f.mul(&self.end_eff);
+        }
+    }
+}
+
+/// [`Kin`] for any supported joint count.
+#[derive(Debug, Clone)]
+pub enum AnyKin {
+    K1(Kin<1>),
+    K2(Kin<2>),
+    K3(Kin<3>),
+    K4(Kin<4>),
+    K5(Kin<5>),
+    K6(Kin<6>),
+    K7(Kin<7>),
+    K8(Kin<8>),
+    K9(Kin<9>),
+}
+
+/// Runs `$body` with `$k` bound to the `Kin<N>` inside an [`AnyKin`] and `N` as a const.
+#[macro_export]
+macro_rules! with_kin {
+    ($any:expr, $k:ident, $n:ident => $body:expr) => {
+        match $any {
+            $crate::kin::AnyKin::K1($k) => { const $n: usize = 1; $body }
+            $crate::kin::AnyKin::K2($k) => { const $n: usize = 2; $body }
+            $crate::kin::AnyKin::K3($k) => { const $n: usize = 3; $body }
+            $crate::kin::AnyKin::K4($k) => { const $n: usize = 4; $body }
+            $crate::kin::AnyKin::K5($k) => { const $n: usize = 5; $body }
+            $crate::kin::AnyKin::K6($k) => { const $n: usize = 6; $body }
+            $crate::kin::AnyKin::K7($k) => { const $n: usize = 7; $body }
+            $crate::kin::AnyKin::K8($k) => { const $n: usize = 8; $body }
+            $crate::kin::AnyKin::K9($k) => { const $n: usize = 9; $body }
+        }
+    };
+}
+
+impl AnyKin {
+    /// `None` for a joint count outside 1..=9.
+    pub fn new(robot: &Robot) -> Option<Self> {
+        Some(match robot.dh.len() {
+            1 => AnyKin::K1(Kin::new(robot)?),
+            2 => AnyKin::K2(Kin::new(robot)?),
+            3 => AnyKin::K3(Kin::new(robot)?),
+            4 => AnyKin::K4(Kin::new(robot)?),
+            5 => AnyKin::K5(Kin::new(robot)?),
+            6 => AnyKin::K6(Kin::new(robot)?),
+            7 => AnyKin::K7(Kin::new(robot)?),
+            8 => AnyKin::K8(Kin::new(robot)?),
+            9 => AnyKin::K9(Kin::new(robot)?),
+            _ => return None,
+        })
+    }
+
+    pub fn joints(&self) -> usize {
+        with_kin!(self, _k, N => N)
+    }
+
+    /// `T_e^b` and `J_e^b` (6 rows, column-major `6 * n` values in `jac`) at `q` (`n` values).
+    /// Load-time / tool convenience; returns `None` when the lengths do not match.
+    pub fn fk_jac_slice(&self, q: &[f64], jac: &mut [f64]) -> Option<Frame> {
+        with_kin!(self, k, N => {
+            if q.len() != N || jac.len() != 6 * N {
+                return None;
+            }
+            let qv = SVector::<f64, N>::from_column_slice(q);
+            let mut j = SMatrix::<f64, 6, N>::zeros();
+            let t = k.fk_jac(&qv, &mut j);
+            jac.copy_from_slice(j.as_slice());
+            Some(t)
+        })
+    }
+
+    /// Frames as in [`Kin::frames`]; `out` must hold `n + 2` frames.
+    pub fn frames_slice(&self, q: &[f64], out: &mut [Frame]) -> bool {
+        with_kin!(self, k, N => {
+            if q.len() != N || out.len() < N + 2 {
+                return false;
+            }
+            k.frames(&SVector::<f64, N>::from_column_slice(q), out);
+            true
+        })
+    }
+}
+
+const _: () = assert!(MAX_JOINTS == 9);

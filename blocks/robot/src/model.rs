@@ -1,0 +1,461 @@
+//! The robot model as the user writes it: DH table, base/end-effector compensation and joint
+//! limits, each parsed from the CSV formats that `interface.md` fixes, with errors that name
+//! `file:line:col`.
+//!
+//! Columns are found by their header names, in any order; `#` starts a comment line; blank
+//! cells take the column's default where it has one. Everything here runs at load time and may
+//! allocate; the hot path uses [`crate::kin`], built from a [`Robot`].
+
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// The largest joint count the fixed-size kinematics support.
+pub const MAX_JOINTS: usize = 9;
+
+/// A malformed robot file. Displays as `FILE:LINE:COL: message` (line/col 0 = unknown).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub struct ModelError {
+    pub path: PathBuf,
+    pub line: usize,
+    pub col: usize,
+    pub msg: String,
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (self.line, self.col) {
+            (0, _) => write!(f, "{}: {}", self.path.display(), self.msg),
+            (l, 0) => write!(f, "{}:{l}: {}", self.path.display(), self.msg),
+            (l, c) => write!(f, "{}:{l}:{c}: {}", self.path.display(), self.msg),
+        }
+    }
+}
+
+impl From<ModelError> for rexy_runtime::InitError {
+    fn from(e: ModelError) -> Self {
+        rexy_runtime::InitError::File { path: e.path, line: e.line, col: e.col, msg: e.msg }
+    }
+}
+
+/// Revolute (`R`) or prismatic (`P`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointType {
+    Revolute,
+    Prismatic,
+}
+
+/// One row of the standard DH table: `T_i^{i-1} = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DhRow {
+    pub d: f64,
+    pub a: f64,
+    pub alpha: f64,
+    /// Constant offset added to `q` (revolute) or the fixed angle (prismatic).
+    pub theta: f64,
+    pub kind: JointType,
+    pub label: String,
+}
+
+/// A rigid transform given as `x, y, z` and ZYX Euler angles `R = Rz(gamma) Ry(beta) Rx(alpha)`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose {
+    pub xyz: [f64; 3],
+    /// `[gamma, beta, alpha]`.
+    pub zyx: [f64; 3],
+}
+
+impl Pose {
+    pub fn rotation(&self) -> Matrix3<f64> {
+        rot_zyx(self.zyx[0], self.zyx[1], self.zyx[2])
+    }
+    pub fn translation(&self) -> Vector3<f64> {
+        Vector3::from(self.xyz)
+    }
+}
+
+/// `Rz(gamma) Ry(beta) Rx(alpha)`.
+pub fn rot_zyx(gamma: f64, beta: f64, alpha: f64) -> Matrix3<f64> {
+    (Rotation3::from_axis_angle(&Vector3::z_axis(), gamma)
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), beta)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), alpha))
+    .into_inner()
+}
+
+/// ZYX Euler angles `[gamma, beta, alpha]` of a rotation matrix (`R = Rz Ry Rx`).
+pub fn zyx_of(r: &Matrix3<f64>) -> [f64; 3] {
+    let beta = (-r[(2, 0)]).atan2((r[(0, 0)] * r[(0, 0)] + r[(1, 0)] * r[(1, 0)]).sqrt());
+    let gamma = r[(1, 0)].atan2(r[(0, 0)]);
+    let alpha = r[(2, 1)].atan2(r[(2, 2)]);
+    [gamma, beta, alpha]
+}
+
+/// Base and end-effector compensation: `T_e^b = T_base · prod T_i^{i-1} · T_endEff`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Compensation {
+    pub base: Pose,
+    pub end_eff: Pose,
+}
+
+/// One joint's limits; `dqmax` is `None` where the file leaves it out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Limit {
+    pub label: String,
+    pub qmin: f64,
+    pub qmax: f64,
+    pub dqmax: Option<f64>,
+}
+
+/// A whole robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Robot {
+    pub dh: Vec<DhRow>,
+    pub comp: Compensation,
+    /// One per joint, if a limits file was given.
+    pub limits: Option<Vec<Limit>>,
+}
+
+impl Robot {
+    pub fn joints(&self) -> usize {
+        self.dh.len()
+    }
+}
+
+/// A parsed CSV table: header names and, per record, its 1-based line and its cells with the
+/// 1-based column where each starts.
+struct Table<'a> {
+    path: &'a Path,
+    header_line: usize,
+    header: Vec<String>,
+    rows: Vec<(usize, Vec<(String, usize)>)>,
+}
+
+fn err(path: &Path, line: usize, col: usize, msg: impl Into<String>) -> ModelError {
+    ModelError { path: path.to_path_buf(), line, col, msg: msg.into() }
+}
+
+/// 1-based line of byte offset `pos`.
+fn line_of(text: &str, pos: usize) -> usize {
+    text.as_bytes()[..pos.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
+}
+
+/// The 1-based line of the first line at or after byte `pos` that is neither blank nor a
+/// comment.
+fn record_line(text: &str, pos: usize) -> usize {
+    let mut line = line_of(text, pos);
+    for l in text.lines().skip(line - 1) {
+        let t = l.trim();
+        if !t.is_empty() && !l.starts_with('#') {
+            break;
+        }
+        line += 1;
+    }
+    line
+}
+
+fn read_table<'a>(path: &'a Path, text: &str) -> Result<Table<'a>, ModelError> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .comment(Some(b'#'))
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let mut header: Option<(usize, Vec<String>)> = None;
+    let mut rows = Vec::new();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| {
+            let line = e.position().map_or(0, |p| line_of(text, p.byte() as usize));
+            err(path, line, 0, format!("not a valid CSV record: {e}"))
+        })?;
+        // The reader's position is where it started reading, before the comment and blank
+        // lines it skipped: step over those to the record's own line.
+        let line = rec.position().map_or(0, |p| record_line(text, p.byte() as usize));
+        if rec.iter().all(|c| c.is_empty()) {
+            continue;
+        }
+        // Column of each cell: its byte offset within the raw line, found by searching the
+        // line text in order (cells are trimmed, so search from the previous cell's end).
+        let raw = text.lines().nth(line.saturating_sub(1)).unwrap_or("");
+        let mut from = 0;
+        let cells: Vec<(String, usize)> = rec
+            .iter()
+            .map(|c| {
+                let at = raw.get(from..).and_then(|r| r.find(c)).map_or(from, |p| from + p);
+                from = at + c.len();
+                (c.to_string(), raw[..at.min(raw.len())].chars().count() + 1)
+            })
+            .collect();
+        match header {
+            None => header = Some((line, cells.into_iter().map(|(c, _)| c).collect())),
+            Some(_) => rows.push((line, cells)),
+        }
+    }
+    let (header_line, header) = header.ok_or_else(|| err(path, 0, 0, "the file is empty: a header row is required"))?;
+    Ok(Table { path, header_line, header, rows })
+}
+
+impl Table<'_> {
+    fn col(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
+    fn require(&self, name: &str, what: &str) -> Result<usize, ModelError> {
+        self.col(name).ok_or_else(|| {
+            err(
+                self.path,
+                self.header_line,
+                0,
+                format!("missing column `{name}` in the header (found: {}); {what}", self.header.join(", ")),
+            )
+        })
+    }
+    /// The cell's text (empty if the row is short) and its column number.
+    fn cell<'r>(&self, row: &'r [(String, usize)], col: usize) -> (&'r str, usize) {
+        match row.get(col) {
+            Some((c, at)) => (c.as_str(), *at),
+            None => ("", row.last().map_or(1, |(c, at)| at + c.chars().count())),
+        }
+    }
+    fn number(&self, line: usize, row: &[(String, usize)], col: Option<usize>, name: &str, default: Option<f64>) -> Result<f64, ModelError> {
+        let Some(col) = col else {
+            return default.ok_or_else(|| err(self.path, self.header_line, 0, format!("missing column `{name}`")));
+        };
+        let (text, at) = self.cell(row, col);
+        if text.is_empty() {
+            return default.ok_or_else(|| err(self.path, line, at, format!("empty cell in column `{name}`: a number is required")));
+        }
+        let x: f64 = text
+            .parse()
+            .map_err(|_| err(self.path, line, at, format!("`{text}` in column `{name}` is not a number")))?;
+        if !x.is_finite() {
+            return Err(err(self.path, line, at, format!("`{text}` in column `{name}` is not a finite number")));
+        }
+        Ok(x)
+    }
+}
+
+/// Parses a DH table (`d, a, alpha` required; `theta` default 0; `type` R or P, default R;
+/// `joint` label). `expected`: the row count the caller requires (`numOfJoints`), if any.
+pub fn parse_dh(path: &Path, text: &str, expected: Option<usize>) -> Result<Vec<DhRow>, ModelError> {
+    let t = read_table(path, text)?;
+    let what = "a DH table needs columns d, a, alpha (and optionally theta, type, joint)";
+    let (cd, ca, cal) = (t.require("d", what)?, t.require("a", what)?, t.require("alpha", what)?);
+    let (cth, cty, cj) = (t.col("theta"), t.col("type"), t.col("joint"));
+    let mut out = Vec::with_capacity(t.rows.len());
+    for (line, row) in &t.rows {
+        let kind = match cty.map(|c| t.cell(row, c)) {
+            None | Some(("", _)) => JointType::Revolute,
+            Some((s, _)) if s.eq_ignore_ascii_case("R") => JointType::Revolute,
+            Some((s, _)) if s.eq_ignore_ascii_case("P") => JointType::Prismatic,
+            Some((s, at)) => {
+                return Err(err(path, *line, at, format!("joint type `{s}` is neither `R` (revolute) nor `P` (prismatic)")));
+            }
+        };
+        let label = cj.map(|c| t.cell(row, c).0.to_string()).filter(|s| !s.is_empty());
+        out.push(DhRow {
+            d: t.number(*line, row, Some(cd), "d", None)?,
+            a: t.number(*line, row, Some(ca), "a", None)?,
+            alpha: t.number(*line, row, Some(cal), "alpha", None)?,
+            theta: t.number(*line, row, cth, "theta", Some(0.0))?,
+            kind,
+            label: label.unwrap_or_else(|| format!("joint_{}", out.len() + 1)),
+        });
+    }
+    check_count(path, &t, out.len(), expected, "joint rows")?;
+    if out.is_empty() {
+        return Err(err(path, 0, 0, "the DH table has no joint rows"));
+    }
+    if out.len() > MAX_JOINTS {
+        return Err(err(path, 0, 0, format!("{} joints: at most {MAX_JOINTS} are supported", out.len())));
+    }
+    Ok(out)
+}
+
+fn check_count(path: &Path, t: &Table<'_>, got: usize, expected: Option<usize>, what: &str) -> Result<(), ModelError> {
+    match expected {
+        Some(n) if n != got => {
+            let line = t.rows.get(n).map_or(0, |r| r.0);
+            Err(err(path, line, 0, format!("{got} {what}, but numOfJoints is {n}: give one row per joint")))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Parses the compensation file (`frame,x,y,z,gamma,beta,alpha`; rows `base` and `endEff`;
+/// a missing row or cell means zero).
+pub fn parse_comp(path: &Path, text: &str) -> Result<Compensation, ModelError> {
+    let t = read_table(path, text)?;
+    let what = "a compensation file needs columns frame, x, y, z, gamma, beta, alpha";
+    let cf = t.require("frame", what)?;
+    let cols: Vec<Option<usize>> = ["x", "y", "z", "gamma", "beta", "alpha"].iter().map(|n| t.col(n)).collect();
+    if cols.iter().all(Option::is_none) {
+        t.require("x", what)?;
+    }
+    let names = ["x", "y", "z", "gamma", "beta", "alpha"];
+    let mut comp = Compensation::default();
+    for (line, row) in &t.rows {
+        let (frame, at) = t.cell(row, cf);
+        let mut v = [0.0; 6];
+        for (k, c) in cols.iter().enumerate() {
+            v[k] = t.number(*line, row, *c, names[k], Some(0.0))?;
+        }
+        let pose = Pose { xyz: [v[0], v[1], v[2]], zyx: [v[3], v[4], v[5]] };
+        match frame {
+            "base" => comp.base = pose,
+            "endEff" => comp.end_eff = pose,
+            other => {
+                return Err(err(path, *line, at, format!("frame `{other}` is neither `base` nor `endEff`")));
+            }
+        }
+    }
+    Ok(comp)
+}
+
+/// Parses a joint-limits file (`joint,qmin,qmax`, optional `dqmax`).
+pub fn parse_limits(path: &Path, text: &str, expected: Option<usize>) -> Result<Vec<Limit>, ModelError> {
+    let t = read_table(path, text)?;
+    let what = "a joint-limits file needs columns joint, qmin, qmax (and optionally dqmax)";
+    let (cmin, cmax) = (t.require("qmin", what)?, t.require("qmax", what)?);
+    let (cj, cdq) = (t.col("joint"), t.col("dqmax"));
+    let mut out = Vec::with_capacity(t.rows.len());
+    for (line, row) in &t.rows {
+        let qmin = t.number(*line, row, Some(cmin), "qmin", None)?;
+        let qmax = t.number(*line, row, Some(cmax), "qmax", None)?;
+        if qmin >= qmax {
+            let at = t.cell(row, cmin).1;
+            return Err(err(path, *line, at, format!("qmin ({qmin}) must be less than qmax ({qmax})")));
+        }
+        let dqmax = match cdq.map(|c| t.cell(row, c)) {
+            None | Some(("", _)) => None,
+            Some(_) => {
+                let v = t.number(*line, row, cdq, "dqmax", None)?;
+                if v <= 0.0 {
+                    return Err(err(path, *line, t.cell(row, cdq.unwrap_or(0)).1, format!("dqmax ({v}) must be positive")));
+                }
+                Some(v)
+            }
+        };
+        let label = cj.map(|c| t.cell(row, c).0.to_string()).unwrap_or_default();
+        out.push(Limit { label, qmin, qmax, dqmax });
+    }
+    check_count(path, &t, out.len(), expected, "limit rows")?;
+    Ok(out)
+}
+
+/// Reads and parses the three files of a robot from disk.
+pub fn load(dh: &Path, comp: Option<&Path>, limits: Option<&Path>) -> Result<Robot, ModelError> {
+    let read = |p: &Path| std::fs::read_to_string(p).map_err(|e| err(p, 0, 0, format!("cannot read the file: {e}")));
+    let dh_rows = parse_dh(dh, &read(dh)?, None)?;
+    let n = dh_rows.len();
+    let comp = match comp {
+        Some(p) => parse_comp(p, &read(p)?)?,
+        None => Compensation::default(),
+    };
+    let limits = match limits {
+        Some(p) => Some(parse_limits(p, &read(p)?, Some(n))?),
+        None => None,
+    };
+    Ok(Robot { dh: dh_rows, comp, limits })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p() -> &'static Path {
+        Path::new("robot.csv")
+    }
+
+    #[test]
+    fn dh_columns_any_order_comments_defaults() {
+        let text = "# a comment\nalpha,d,a,type,joint\n# another\n1.5,0.3,0.1,R,j1\n0,0.2,0,P,\n";
+        let rows = parse_dh(p(), text, Some(2)).unwrap();
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].d, 0.3);
+        assert_eq!(rows[0].a, 0.1);
+        assert_eq!(rows[0].alpha, 1.5);
+        assert_eq!(rows[0].theta, 0.0);
+        assert_eq!(rows[0].label, "j1");
+        assert_eq!(rows[1].kind, JointType::Prismatic);
+        assert_eq!(rows[1].label, "joint_2");
+    }
+
+    #[test]
+    fn dh_missing_column_names_header_line() {
+        let e = parse_dh(p(), "# c\nd,alpha\n0,0\n", None).unwrap_err();
+        assert_eq!(e.line, 2);
+        assert!(e.msg.contains("missing column `a`"), "{e}");
+        assert!(e.to_string().starts_with("robot.csv:2: "), "{e}");
+    }
+
+    #[test]
+    fn dh_non_numeric_cell_names_line_and_column() {
+        let e = parse_dh(p(), "d,a,alpha\n0.1,0.2,0.3\n# c\n\n0.1, abc ,0.3\n", None).unwrap_err();
+        assert_eq!((e.line, e.col), (5, 6), "{e}");
+        assert!(e.msg.contains("`abc`"), "{e}");
+    }
+
+    #[test]
+    fn dh_non_finite_cell() {
+        let e = parse_dh(p(), "d,a,alpha\n0.1,inf,0.3\n", None).unwrap_err();
+        assert_eq!((e.line, e.col), (2, 5), "{e}");
+        assert!(e.msg.contains("finite"), "{e}");
+        let e = parse_dh(p(), "d,a,alpha\nNaN,0,0.3\n", None).unwrap_err();
+        assert_eq!((e.line, e.col), (2, 1), "{e}");
+    }
+
+    #[test]
+    fn dh_row_count_mismatch() {
+        let e = parse_dh(p(), "d,a,alpha\n0,0,0\n0,0,0\n0,0,0\n", Some(2)).unwrap_err();
+        assert!(e.msg.contains("3 joint rows, but numOfJoints is 2"), "{e}");
+        assert_eq!(e.line, 4);
+        let e = parse_dh(p(), "d,a,alpha\n0,0,0\n", Some(2)).unwrap_err();
+        assert!(e.msg.contains("1 joint rows, but numOfJoints is 2"), "{e}");
+    }
+
+    #[test]
+    fn dh_bad_type() {
+        let e = parse_dh(p(), "d,a,alpha,type\n0,0,0,X\n", None).unwrap_err();
+        assert_eq!((e.line, e.col), (2, 7), "{e}");
+    }
+
+    #[test]
+    fn limits_qmin_ge_qmax() {
+        let e = parse_limits(p(), "joint,qmin,qmax\nj1,-1,1\nj2,2,2\n", None).unwrap_err();
+        assert_eq!((e.line, e.col), (3, 4), "{e}");
+        assert!(e.msg.contains("qmin (2) must be less than qmax (2)"), "{e}");
+    }
+
+    #[test]
+    fn limits_optional_dqmax() {
+        let l = parse_limits(p(), "qmax,joint,qmin,dqmax\n1,a,-1,0.5\n2,b,-2,\n", Some(2)).unwrap();
+        assert_eq!(l[0].dqmax, Some(0.5));
+        assert_eq!(l[1].dqmax, None);
+        assert_eq!(l[1].qmin, -2.0);
+        assert!(parse_limits(p(), "joint,qmin,qmax\nj1,-1,1\n", Some(2)).is_err());
+    }
+
+    #[test]
+    fn comp_rows_and_bad_frame() {
+        let c = parse_comp(p(), "frame,x,y,z,gamma,beta,alpha\nbase,1,2,3,0.1,0.2,0.3\nendEff,0,0,0.1,0,0,0\n").unwrap();
+        assert_eq!(c.base.xyz, [1.0, 2.0, 3.0]);
+        assert_eq!(c.base.zyx, [0.1, 0.2, 0.3]);
+        assert_eq!(c.end_eff.xyz, [0.0, 0.0, 0.1]);
+        let e = parse_comp(p(), "frame,x,y,z,gamma,beta,alpha\ntool,0,0,0,0,0,0\n").unwrap_err();
+        assert_eq!((e.line, e.col), (2, 1));
+        let e = parse_comp(p(), "x,y,z\n").unwrap_err();
+        assert!(e.msg.contains("missing column `frame`"), "{e}");
+    }
+
+    #[test]
+    fn empty_file() {
+        let e = parse_dh(p(), "# only a comment\n", None).unwrap_err();
+        assert!(e.msg.contains("header row is required"));
+    }
+
+    #[test]
+    fn euler_roundtrip() {
+        let r = rot_zyx(0.3, -0.7, 1.1);
+        let [g, b, a] = zyx_of(&r);
+        assert!((g - 0.3).abs() < 1e-12 && (b + 0.7).abs() < 1e-12 && (a - 1.1).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,229 @@
+//! Minimum-norm solutions of `J · dq = dx` for an `m x n` controlled Jacobian (`m <= 6`), on
+//! fixed-size types and without allocation.
+//!
+//! `J` is stored as a 6 x N matrix whose rows `m..6` are zero. With `A = J J^T` (padded with the
+//! identity on rows/columns `m..6`), the Moore-Penrose pseudo-inverse is `J+ = J^T A+`, so
+//! - the particular solution is `dq_p = J^T A+ dx`,
+//! - the null-space term of eq. (8) is `(I - J+ J) g = g - J^T A+ (J g)`.
+//!
+//! `A+` is applied through a Cholesky factor of the m x m block when it is well conditioned
+//! (the fast path: a few hundred flops), else through the symmetric eigen-decomposition of `A`
+//! with eigenvalues below `EIG_TOL` (singular values below `1e-5`, as KDL's default `eps`)
+//! truncated. Damped least squares replaces `A` by `A + lambda^2 I`.
+
+use nalgebra::{Matrix6, SMatrix, SVector, Vector6};
+
+/// Pivots (squared singular-value scale) below this, relative to `max(1, max diag A)`, leave
+/// the Cholesky path.
+pub const CHOL_TOL: f64 = 1e-10;
+/// Eigenvalues of `A` (squared singular values) below this, relative to `max(1, max eig)`, are
+/// treated as zero.
+pub const EIG_TOL: f64 = 1e-10;
+
+/// A factorisation of `A = J J^T + lambda^2 I` that applies `A+`.
+#[derive(Debug, Clone, Copy)]
+pub struct Factor {
+    /// Lower Cholesky factor (valid when `chol`).
+    l: Matrix6<f64>,
+    /// Eigenvectors and inverted (truncated) eigenvalues (valid when `!chol`).
+    u: Matrix6<f64>,
+    inv: Vector6<f64>,
+    pub chol: bool,
+    /// `sqrt(det(J J^T + lambda^2 I))` over the m controlled rows: Yoshikawa's manipulability
+    /// when undamped.
+    pub manipulability: f64,
+    /// Number of truncated (zero) singular values (0 on the Cholesky path).
+    pub rank_deficiency: usize,
+}
+
+impl Factor {
+    /// Factors `A = J J^T + damping2 · I` over the first `m` rows of `j`.
+    pub fn new<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize, damping2: f64) -> Factor {
+        let mut a = j * j.transpose();
+        for i in 0..6 {
+            if i < m {
+                a[(i, i)] += damping2;
+            } else {
+                for k in 0..6 {
+                    a[(i, k)] = 0.0;
+                    a[(k, i)] = 0.0;
+                }
+                a[(i, i)] = 1.0;
+            }
+        }
+        let scale = (0..m).map(|i| a[(i, i)]).fold(1.0_f64, f64::max);
+        let mut f = Factor {
+            l: Matrix6::zeros(),
+            u: Matrix6::identity(),
+            inv: Vector6::zeros(),
+            chol: false,
+            manipulability: 0.0,
+            rank_deficiency: 0,
+        };
+        if let Some((l, det_sqrt)) = cholesky(&a, m, CHOL_TOL * scale) {
+            f.l = l;
+            f.chol = true;
+            f.manipulability = det_sqrt;
+            return f;
+        }
+        let eig = a.symmetric_eigen();
+        let lmax = eig.eigenvalues.iter().fold(1.0_f64, |acc, &x| acc.max(x));
+        let mut det = 1.0;
+        for i in 0..6 {
+            let lam = eig.eigenvalues[i];
+            det *= lam.max(0.0);
+            if lam > EIG_TOL * lmax {
+                f.inv[i] = 1.0 / lam;
+            } else {
+                f.rank_deficiency += 1;
+            }
+        }
+        f.u = eig.eigenvectors;
+        f.manipulability = det.sqrt();
+        f
+    }
+
+    /// `A+ b` (rows `m..6` of `b` must be zero).
+    #[inline]
+    pub fn apply(&self, b: &Vector6<f64>) -> Vector6<f64> {
+        if self.chol {
+            let mut y = *b;
+            // L y' = b, then L^T x = y'.
+            for i in 0..6 {
+                let mut s = y[i];
+                for k in 0..i {
+                    s -= self.l[(i, k)] * y[k];
+                }
+                y[i] = s / self.l[(i, i)];
+            }
+            for i in (0..6).rev() {
+                let mut s = y[i];
+                for k in i + 1..6 {
+                    s -= self.l[(k, i)] * y[k];
+                }
+                y[i] = s / self.l[(i, i)];
+            }
+            y
+        } else {
+            let c = self.u.transpose() * b;
+            self.u * c.component_mul(&self.inv)
+        }
+    }
+}
+
+/// Cholesky of the (padded) 6x6 `a`; `None` when a pivot of the first `m` rows is below `tol`.
+/// Also returns the product of the first `m` diagonal entries of `L` (`sqrt(det)`).
+fn cholesky(a: &Matrix6<f64>, m: usize, tol: f64) -> Option<(Matrix6<f64>, f64)> {
+    let mut l = Matrix6::zeros();
+    let mut det_sqrt = 1.0;
+    for j in 0..6 {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if !(d > tol) {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[(j, j)] = ljj;
+        if j < m {
+            det_sqrt *= ljj;
+        }
+        for i in j + 1..6 {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / ljj;
+        }
+    }
+    Some((l, det_sqrt))
+}
+
+/// `dq_p = J^T A+ dx`.
+#[inline]
+pub fn particular<const N: usize>(j: &SMatrix<f64, 6, N>, f: &Factor, dx: &Vector6<f64>) -> SVector<f64, N> {
+    j.transpose() * f.apply(dx)
+}
+
+/// `(I - J+ J) g`.
+#[inline]
+pub fn null_space<const N: usize>(j: &SMatrix<f64, 6, N>, f: &Factor, g: &SVector<f64, N>) -> SVector<f64, N> {
+    g - j.transpose() * f.apply(&(j * g))
+}
+
+/// The smallest singular value of the first `m` rows of `j` (via the eigenvalues of `J J^T`).
+pub fn sigma_min<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize) -> f64 {
+    // Rows m..6 of j are zero, so A has m..6 zero eigenvalues beside the block's m.
+    let a_small = j * j.transpose();
+    let e = a_small.symmetric_eigen();
+    // The padded rows contribute m..6 zero eigenvalues; the m largest belong to the block.
+    let mut ev: [f64; 6] = [0.0; 6];
+    ev.copy_from_slice(e.eigenvalues.as_slice());
+    ev.sort_by(|x, y| y.total_cmp(x));
+    ev.get(m.saturating_sub(1)).copied().unwrap_or(0.0).max(0.0).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, SMatrix};
+
+    fn pinv_ref(j: &DMatrix<f64>) -> DMatrix<f64> {
+        j.clone().pseudo_inverse(1e-12).unwrap()
+    }
+
+    #[test]
+    fn cholesky_path_matches_svd_pinv() {
+        let j = SMatrix::<f64, 6, 7>::from_fn(|i, k| ((i * 7 + k) as f64 * 0.37).sin() + if i == k { 2.0 } else { 0.0 });
+        for m in 1..=6 {
+            let mut jm = j;
+            for i in m..6 {
+                jm.row_mut(i).fill(0.0);
+            }
+            let f = Factor::new(&jm, m, 0.0);
+            assert!(f.chol);
+            let dx = Vector6::from_fn(|i, _| if i < m { 0.3 * i as f64 - 0.5 } else { 0.0 });
+            let dq = particular(&jm, &f, &dx);
+            let jd = DMatrix::from_fn(m, 7, |i, k| j[(i, k)]);
+            let dq_ref = pinv_ref(&jd) * DMatrix::from_fn(m, 1, |i, _| dx[i]);
+            for k in 0..7 {
+                assert!((dq[k] - dq_ref[k]).abs() < 1e-10, "m={m}");
+            }
+            let g = SVector::<f64, 7>::from_fn(|k, _| (k as f64).cos());
+            let dn = null_space(&jm, &f, &g);
+            assert!((jm * dn).norm() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn singular_falls_back_to_truncated_pinv() {
+        // Two identical rows: rank 1 of 2.
+        let mut j = SMatrix::<f64, 6, 3>::zeros();
+        j[(0, 0)] = 1.0;
+        j[(0, 1)] = 2.0;
+        j[(1, 0)] = 1.0;
+        j[(1, 1)] = 2.0;
+        let f = Factor::new(&j, 2, 0.0);
+        assert!(!f.chol);
+        assert_eq!(f.rank_deficiency, 1);
+        assert!(f.manipulability < 1e-6);
+        let dx = Vector6::new(1.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+        let dq = particular(&j, &f, &dx);
+        assert!((j * dq - dx).norm() < 1e-12);
+        assert!((dq - nalgebra::Vector3::new(0.2, 0.4, 0.0)).norm() < 1e-12);
+        assert!(sigma_min(&j, 2) < 1e-7);
+    }
+
+    #[test]
+    fn sigma_min_matches_svd() {
+        let j = SMatrix::<f64, 6, 7>::from_fn(|i, k| ((i * 3 + k * 5) as f64 * 0.71).cos());
+        let s = DMatrix::from_fn(4, 7, |i, k| j[(i, k)]).singular_values();
+        let mut jm = j;
+        for i in 4..6 {
+            jm.row_mut(i).fill(0.0);
+        }
+        let smin = s.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!((sigma_min(&jm, 4) - smin).abs() < 1e-9);
+    }
+}

@@ -12,10 +12,24 @@
 //!
 //! It knows nothing of diagrams, tasks or logs beyond the block API of `rexy-runtime`.
 
+pub mod block;
+pub mod critfcn;
+pub mod jog;
 pub mod kin;
 pub mod model;
+pub mod scene;
 pub mod solve;
-pub mod jog;
 
-/// Registers this crate's block types.
-pub fn register(_r: &mut rexy_runtime::Registry) {}
+pub use block::Jog;
+pub use critfcn::CritFcn;
+
+/// Registers `JOG` and `critFcn` with their scene extensions.
+pub fn register(r: &mut rexy_runtime::Registry) {
+    // A name clash means a plugin registered first; the first registration stands.
+    if r.add::<Jog>("rexy-robot").is_ok() {
+        r.add_scene("JOG", scene::jog_scene);
+    }
+    if r.add::<CritFcn>("rexy-robot").is_ok() {
+        r.add_scene("critFcn", scene::critfcn_scene);
+    }
+}

@@ -1,0 +1,252 @@
+//! The `JOG` block: the paper's ports and parameters around [`crate::jog`]. `init` reads the
+//! robot files (through [`InitCtx::read_file`], so they are logged), sizes the ports and
+//! builds the fixed-size core; `step` copies inputs in, steps the core, copies outputs out.
+
+use crate::jog::{AnyJog, JogInput, JogMode, JogParams};
+use crate::model::{self, Robot};
+use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx};
+
+pub(crate) mod port {
+    // Inputs.
+    pub const Q_INIT: usize = 0;
+    pub const DX: usize = 1;
+    pub const ENABLE: usize = 2;
+    pub const RESET: usize = 3;
+    pub const CRIT_W: usize = 4;
+    pub const CRIT_DW: usize = 5;
+    pub const INT_STOP: usize = 6;
+    pub const P: usize = 7;
+    // Outputs.
+    pub const Q: usize = 0;
+    pub const DQ: usize = 1;
+    pub const X: usize = 2;
+    pub const SING_STOP: usize = 3;
+    pub const LIMIT_STOP: usize = 4;
+    pub const FACTOR_SING: usize = 5;
+    pub const T_EB: usize = 6;
+    pub const DHPAR: usize = 7;
+    pub const COMP: usize = 8;
+    pub const LIMITS: usize = 9;
+    pub const IE: usize = 10;
+    pub const STATUS: usize = 11;
+    pub const JOINT: usize = 12;
+    pub const FACTOR: usize = 13;
+    pub const MANIP: usize = 14;
+}
+
+const INPUTS: &[PortSpec] = &[
+    PortSpec::vector("Q_init", "numOfJoints", "initial joint positions for the integration (taken at the first step and while RESET)").unit("rad | m"),
+    PortSpec::vector("dX", "6", "end-effector jogging velocity in the JOGmode frame (vx vy vz wx wy wz; the first numOfCtrDoFs entries are used)").unit("m/s, rad/s"),
+    PortSpec::boolean("ENABLE", "enable the motion; false holds Q with dQ = 0").default(PortDefault::Bool(true)),
+    PortSpec::boolean("RESET", "reset: Q = Q_init, dQ = 0, singularity latch cleared"),
+    PortSpec::real("critFcn_W", "value of the objective w (from critFcn; checked for finiteness when optimize)"),
+    PortSpec::vector("critFcn_dW_dQ", "numOfJoints", "gradient dw/dQ projected into the null space when optimize (eq. 8)"),
+    PortSpec::boolean("intStop", "stop integrating Q (dQ is still computed; for testing)"),
+    PortSpec::matrix("P", "6x6", "JOGmode 3 (user-defined): maps the base-frame twist to the controlled rates, J = P J_e^b"),
+];
+
+const OUTPUTS: &[PortSpec] = &[
+    PortSpec::vector("Q", "numOfJoints", "demanded joint positions (integrated dQ)").unit("rad | m"),
+    PortSpec::vector("dQ", "numOfJoints", "demanded joint velocities").unit("rad/s | m/s"),
+    PortSpec::vector("X", "6", "end-effector pose at Q: x, y, z, gamma, beta, alpha (R = Rz Ry Rx)").unit("m, rad"),
+    PortSpec::boolean("singularityStop", "true while the motion is stopped near a singularity (k_s < factor_min and not leaving)"),
+    PortSpec::vector("jointsLimitStop", "numOfJoints", "per joint: +1 blocked at qmax, -1 blocked at qmin, 0 free"),
+    PortSpec::real("factor_singularity", "k_s = min(1, min_i dqmax_i / |dq_i|) for the commanded motion (eq. 11)"),
+    PortSpec::matrix("T_eb", "4x4", "end-effector pose T_e^b at Q"),
+    PortSpec::matrix("DHpar", "numOfJoints x 5", "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)"),
+    PortSpec::matrix("baseEndEffComp", "2 x 6", "rows base, endEff: x, y, z, gamma, beta, alpha"),
+    PortSpec::matrix("jointsLimits", "numOfJoints x 3", "qmin, qmax, dqmax per joint (+-inf without a limits file)"),
+    PortSpec::int("iE", "error code: 0 none, 1 dX, 2 Q_init, 3 P, 4 critFcn input not finite, 5 numerical failure"),
+    PortSpec::int("iStatus", "0 ok, 1 velocity-limited, 2 singularity approached, 3 singularity stop, 4 leaving a singularity, 5 joint-limit stop, 6 joint lands on its limit, 7 disabled/reset, 8 input fault"),
+    PortSpec::int("iJoint", "1-based joint that limits or stops the motion (0 none)"),
+    PortSpec::real("factor", "overall factor applied to dX this sample (0 when stopped)"),
+    PortSpec::real("manipulability", "sqrt(det(J J^T)) of the controlled Jacobian"),
+];
+
+const PARAMS: &[ParamSpec] = &[
+    ParamSpec::new("numOfJoints", K::Int, D::Required, "number of robot joints (1..9)").min(1.0).max(9.0),
+    ParamSpec::new("DHpar_CSVfile", K::File, D::Required, "DH table (CSV: d, a, alpha, [theta, type, joint])"),
+    ParamSpec::new("baseEndEffComp_CSVfile", K::File, D::Optional, "base and end-effector compensation (CSV: frame, x, y, z, gamma, beta, alpha)"),
+    ParamSpec::new("jointsLimit", K::File, D::Optional, "joint limits (CSV: joint, qmin, qmax, [dqmax])"),
+    ParamSpec::new("numOfCtrDoFs", K::Int, D::Int(6), "number of controlled end-effector DoFs (rows of J_f^f), at most numOfJoints").min(1.0).max(6.0),
+    ParamSpec::new("JOGmode", K::Int, D::Int(0), "0 world, 1 tool, 2 world translation + tool orientation, 3 user-defined (input P)").min(0.0).max(3.0),
+    ParamSpec::new("dQ_max", K::Real, D::Real(1.0), "joint velocity limit where the limits file gives no dqmax").unit("rad/s | m/s").min(1e-12),
+    ParamSpec::new("factor_min", K::Real, D::Real(0.1), "k_min: stop when k_s falls below it (singularity)").min(0.0).max(1.0),
+    ParamSpec::new("checkJointsLimit", K::Bool, D::Bool(true), "enable joint position limit checking"),
+    ParamSpec::new("checkSingularity", K::Bool, D::Bool(true), "enable the singularity stop"),
+    ParamSpec::new("optimize", K::Bool, D::Bool(false), "add the null-space gradient term of critFcn_dW_dQ (eq. 8)"),
+    ParamSpec::new("factor_hysteresis", K::Real, D::Real(0.2), "a singularity stop stays latched until k_s >= factor_min (1 + factor_hysteresis)").min(0.0).max(100.0),
+    ParamSpec::new("dls_lambda", K::Real, D::Real(0.0), "damped least squares: maximal damping (0 = exact pseudo-inverse)").min(0.0),
+    ParamSpec::new("dls_sigma", K::Real, D::Real(0.05), "damping ramps in as sigma_min of the controlled Jacobian falls below this").min(1e-12),
+];
+
+static SPEC: BlockSpec = BlockSpec {
+    name: "JOG",
+    summary: "Coordinated jogging of a general serial robot (DH) in world, tool or user frames.",
+    doc: "See docs/jog.md. dQ = k (J+ dX + (I - J+ J) dW/dQ), k = min(1, dQ_max / max|dq_i|); \
+stop below factor_min unless leaving; joints never pass their limits; Q integrated at the task period.",
+    inputs: INPUTS,
+    outputs: OUTPUTS,
+    params: PARAMS,
+};
+
+/// Loads the robot that a JOG or critFcn block's parameters name.
+pub(crate) fn load_robot(ctx: &mut InitCtx<'_>) -> Result<Robot, InitError> {
+    let n = ctx.int("numOfJoints");
+    let n = usize::try_from(n).ok().filter(|n| (1..=model::MAX_JOINTS).contains(n)).ok_or_else(|| InitError::param("numOfJoints", "must be 1..9"))?;
+    let file = ctx.read_file("DHpar_CSVfile")?.ok_or_else(|| InitError::param("DHpar_CSVfile", "a DH table file is required"))?;
+    let dh = model::parse_dh(&file.path, &text(&file)?, Some(n))?;
+    let comp = match ctx.read_file("baseEndEffComp_CSVfile")? {
+        Some(f) => model::parse_comp(&f.path, &text(&f)?)?,
+        None => model::Compensation::default(),
+    };
+    let limits = match ctx.read_file("jointsLimit")? {
+        Some(f) => Some(model::parse_limits(&f.path, &text(&f)?, Some(n))?),
+        None => None,
+    };
+    Ok(Robot { dh, comp, limits })
+}
+
+fn text(f: &rexy_runtime::block::LoadedFile) -> Result<String, InitError> {
+    String::from_utf8(f.contents.clone()).map_err(|e| InitError::File { path: f.path.clone(), line: 0, col: 0, msg: format!("not UTF-8 text: {e}") })
+}
+
+/// Static tables (DH, compensation, limits) as row-major rows.
+pub(crate) fn tables(robot: &Robot, dq_max: f64) -> (Vec<[f64; 5]>, [[f64; 6]; 2], Vec<[f64; 3]>) {
+    let dh = robot
+        .dh
+        .iter()
+        .map(|r| [r.d, r.a, r.alpha, r.theta, if r.kind == model::JointType::Prismatic { 1.0 } else { 0.0 }])
+        .collect();
+    let pose = |p: &model::Pose| [p.xyz[0], p.xyz[1], p.xyz[2], p.zyx[0], p.zyx[1], p.zyx[2]];
+    let comp = [pose(&robot.comp.base), pose(&robot.comp.end_eff)];
+    let lim = (0..robot.joints())
+        .map(|i| match robot.limits.as_ref().and_then(|l| l.get(i)) {
+            Some(l) => [l.qmin, l.qmax, l.dqmax.unwrap_or(dq_max)],
+            None => [f64::NEG_INFINITY, f64::INFINITY, dq_max],
+        })
+        .collect();
+    (dh, comp, lim)
+}
+
+/// Writes row-major `rows` into a matrix output (column-major storage).
+fn write_rows<const C: usize>(io: &mut Io<'_>, port: usize, rows: &[[f64; C]]) {
+    let n = rows.len();
+    let dst = io.vector_mut(port);
+    if dst.len() != n * C {
+        return;
+    }
+    for (r, row) in rows.iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            dst[c * n + r] = *v;
+        }
+    }
+}
+
+/// The JOG block.
+pub struct Jog {
+    core: AnyJog,
+    dh: Vec<[f64; 5]>,
+    comp: [[f64; 6]; 2],
+    limits: Vec<[f64; 3]>,
+}
+
+impl Jog {
+    /// The parameters as the core wants them.
+    fn params(ctx: &InitCtx<'_>, n: usize) -> Result<JogParams, InitError> {
+        let m = ctx.int("numOfCtrDoFs");
+        let m = usize::try_from(m).ok().filter(|m| (1..=6).contains(m)).ok_or_else(|| InitError::param("numOfCtrDoFs", "must be 1..6"))?;
+        if m > n {
+            return Err(InitError::param(
+                "numOfCtrDoFs",
+                format!("{m} controlled DoFs need at least {m} joints, but numOfJoints is {n}: lower numOfCtrDoFs"),
+            ));
+        }
+        let mode = JogMode::from_index(ctx.int("JOGmode")).ok_or_else(|| InitError::param("JOGmode", "must be 0 (world), 1 (tool), 2 (world-tool) or 3 (user)"))?;
+        let p = JogParams {
+            ctrl_dofs: m,
+            mode,
+            dq_max: ctx.real("dQ_max"),
+            factor_min: ctx.real("factor_min"),
+            check_joints_limit: ctx.boolean("checkJointsLimit"),
+            check_singularity: ctx.boolean("checkSingularity"),
+            optimize: ctx.boolean("optimize"),
+            factor_hysteresis: ctx.real("factor_hysteresis"),
+            dls_lambda: ctx.real("dls_lambda"),
+            dls_sigma: ctx.real("dls_sigma"),
+        };
+        for (name, v) in [("dQ_max", p.dq_max), ("factor_min", p.factor_min), ("factor_hysteresis", p.factor_hysteresis), ("dls_lambda", p.dls_lambda), ("dls_sigma", p.dls_sigma)] {
+            if !v.is_finite() {
+                return Err(InitError::param(name, "must be a finite number"));
+            }
+        }
+        if p.dq_max <= 0.0 {
+            return Err(InitError::param("dQ_max", "must be positive"));
+        }
+        Ok(p)
+    }
+}
+
+impl Block for Jog {
+    fn spec() -> &'static BlockSpec {
+        &SPEC
+    }
+
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let robot = load_robot(ctx)?;
+        let n = robot.joints();
+        let params = Self::params(ctx, n)?;
+        let core = AnyJog::new(&robot, params).ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
+        let (dh, comp, limits) = tables(&robot, params.dq_max);
+        ctx.set_input_type("Q_init", SignalType::Vector(n));
+        ctx.set_input_type("dX", SignalType::Vector(6));
+        ctx.set_input_type("critFcn_dW_dQ", SignalType::Vector(n));
+        ctx.set_input_type("P", SignalType::Matrix(6, 6));
+        ctx.set_output_type("Q", SignalType::Vector(n));
+        ctx.set_output_type("dQ", SignalType::Vector(n));
+        ctx.set_output_type("X", SignalType::Vector(6));
+        ctx.set_output_type("jointsLimitStop", SignalType::Vector(n));
+        ctx.set_output_type("T_eb", SignalType::Matrix(4, 4));
+        ctx.set_output_type("DHpar", SignalType::Matrix(n, 5));
+        ctx.set_output_type("baseEndEffComp", SignalType::Matrix(2, 6));
+        ctx.set_output_type("jointsLimits", SignalType::Matrix(n, 3));
+        Ok(Jog { core, dh, comp, limits })
+    }
+
+    fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
+        {
+            let inp = JogInput {
+                q_init: io.vector(port::Q_INIT),
+                dx: io.vector(port::DX),
+                enable: io.boolean(port::ENABLE),
+                reset: io.boolean(port::RESET),
+                critfcn_w: io.real(port::CRIT_W),
+                dw_dq: io.vector(port::CRIT_DW),
+                int_stop: io.boolean(port::INT_STOP),
+                p: io.vector(port::P),
+            };
+            self.core.step(&inp, ctx.period_s);
+        }
+        let o = self.core.out();
+        io.set_vector(port::Q, o.q);
+        io.set_vector(port::DQ, o.dq);
+        io.set_vector(port::X, o.x);
+        io.set_bool(port::SING_STOP, o.singularity_stop);
+        io.set_vector(port::LIMIT_STOP, o.joints_limit_stop);
+        io.set_real(port::FACTOR_SING, o.factor_singularity);
+        io.set_vector(port::T_EB, o.t_eb.to_matrix().as_slice());
+        io.set_int(port::IE, o.ie);
+        io.set_int(port::STATUS, o.status as i64);
+        io.set_int(port::JOINT, o.joint as i64);
+        io.set_real(port::FACTOR, o.factor);
+        io.set_real(port::MANIP, o.manipulability);
+        write_rows(io, port::DHPAR, &self.dh);
+        write_rows(io, port::COMP, &self.comp);
+        write_rows(io, port::LIMITS, &self.limits);
+    }
+
+    fn reset(&mut self) {
+        self.core.reset();
+    }
+}

@@ -1,0 +1,233 @@
+//! The `critFcn` block: the objective `w(Q)` that JOG maximises in the null space, and its
+//! gradient. Two parts, weighted by the gain inputs:
+//! - joint-limit avoidance, eq. (10) with a weight per joint:
+//!   `w_l = -1/(2n) sum_i c_i ((q_i - qmid_i) / (qmax_i - qmin_i))^2`, gradient analytic;
+//! - cylinder-obstacle avoidance: for every obstacle `o` (axis point, axis direction, diameter,
+//!   infinite height) and every link `k` (the segment between consecutive frame origins: base,
+//!   joint frames 1..n, tool), the clearance `c_ok = dist(segment_k, axis_o) - diameter_o/2`;
+//!   `w_o = -sum_o sum_k weight_ok / max(c_ok, C_MIN)`, which grows as the links move away;
+//!   gradient by central finite differences on fixed-size buffers.
+//!
+//! It runs in a slow task; JOG reads `critFcn_W` and `critFcn_dW_dQ` through the executive's
+//! Outport/Inport hand-off. Nothing in `step` allocates.
+
+use crate::block::load_robot;
+use crate::kin::{AnyKin, Frame};
+use crate::model::MAX_JOINTS;
+use nalgebra::Vector3;
+use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx};
+
+/// Smallest clearance used in the obstacle objective (m): keeps `w` finite at contact.
+pub const C_MIN: f64 = 1e-3;
+/// Finite-difference step for the obstacle gradient (rad or m).
+pub const FD_STEP: f64 = 1e-6;
+/// Columns of `obstacleDef` before the per-link weights.
+pub const OBSTACLE_COLS: usize = 7;
+
+const INPUTS: &[PortSpec] = &[
+    PortSpec::vector("Q", "numOfJoints", "joint positions (from JOG's Q)").unit("rad | m"),
+    PortSpec::real("limitAvoidance_gain", "gain of the joint-limit objective").default(PortDefault::Real(1.0)),
+    PortSpec::real("ObstacleAvoidance_gain", "gain of the obstacle objective").default(PortDefault::Real(1.0)),
+    PortSpec::vector("jointsLimitWeight", "numOfJoints", "weight c_i of each joint in eq. (10); all zero (unconnected) means all 1"),
+    PortSpec::matrix(
+        "obstacleDef",
+        "numOfObstacles x (8 + numOfJoints)",
+        "one row per cylinder: axis point x y z, axis direction x y z, diameter, then one weight per link (numOfJoints + 1 links: base-joint1, ..., jointn-tool)",
+    ),
+];
+
+const OUTPUTS: &[PortSpec] = &[
+    PortSpec::real("critFcn_W", "objective w = g_l w_l + g_o w_o"),
+    PortSpec::vector("critFcn_dW_dQ", "numOfJoints", "gradient dw/dQ"),
+    PortSpec::real("minClearance", "smallest link clearance to a cylinder surface (inf without obstacles)").unit("m"),
+    PortSpec::matrix("obstacles", "numOfObstacles x (8 + numOfJoints)", "obstacleDef as used (for the 3-D scene)"),
+    PortSpec::int("iE", "0 ok, 1 a non-finite input (outputs hold their last good values)"),
+];
+
+const PARAMS: &[ParamSpec] = &[
+    ParamSpec::new("numOfJoints", K::Int, D::Required, "number of robot joints (1..9)").min(1.0).max(9.0),
+    ParamSpec::new("DHpar_CSVfile", K::File, D::Required, "DH table (CSV), as for JOG"),
+    ParamSpec::new("baseEndEffComp_CSVfile", K::File, D::Optional, "compensation (CSV), as for JOG"),
+    ParamSpec::new("jointsLimit", K::File, D::Optional, "joint limits (CSV); joints without finite limits get no joint-limit term"),
+    ParamSpec::new("numOfObstacles", K::Int, D::Int(0), "number of cylinder obstacles (rows of obstacleDef)").min(0.0).max(64.0),
+];
+
+static SPEC: BlockSpec = BlockSpec {
+    name: "critFcn",
+    summary: "Objective and gradient for JOG's null-space optimisation: joint limits (eq. 10) and cylinder obstacles.",
+    doc: "See docs/critfcn.md.",
+    inputs: INPUTS,
+    outputs: OUTPUTS,
+    params: PARAMS,
+};
+
+/// The objective's configuration and scratch buffers.
+pub struct CritFcn {
+    kin: AnyKin,
+    n: usize,
+    obstacles: usize,
+    qmid: Vec<f64>,
+    /// `1 / (qmax - qmin)^2`, 0 for joints without finite limits.
+    inv_range2: Vec<f64>,
+    q: Vec<f64>,
+    grad: Vec<f64>,
+    scratch: Vec<f64>,
+    /// Last good `obstacleDef` (column-major).
+    def: Vec<f64>,
+    w: f64,
+    min_clear: f64,
+}
+
+/// Distance from segment `a`-`b` to the line through `c` along unit `u`.
+pub fn segment_line_distance(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>, u: &Vector3<f64>) -> f64 {
+    let perp = |x: Vector3<f64>| x - u * u.dot(&x);
+    let pa = perp(a - c);
+    let pb = perp(b - c);
+    let d = pb - pa;
+    let dd = d.norm_squared();
+    let t = if dd > 0.0 { (-pa.dot(&d) / dd).clamp(0.0, 1.0) } else { 0.0 };
+    (pa + d * t).norm()
+}
+
+impl CritFcn {
+    /// The joint-limit part and its gradient (added into `grad` times `gain`).
+    fn limits_part(&self, q: &[f64], weights: &[f64], gain: f64, grad: &mut [f64]) -> f64 {
+        let n = self.n as f64;
+        let all_zero = weights.iter().all(|w| *w == 0.0);
+        let mut w = 0.0;
+        for i in 0..self.n {
+            let c = if all_zero { 1.0 } else { weights.get(i).copied().unwrap_or(0.0) };
+            let e = q[i] - self.qmid[i];
+            w -= c * e * e * self.inv_range2[i] / (2.0 * n);
+            grad[i] -= gain * c * e * self.inv_range2[i] / n;
+        }
+        gain * w
+    }
+
+    /// The obstacle part at `q` and the smallest clearance.
+    fn obstacle_part(&self, q: &[f64], def: &[f64], rows: usize) -> (f64, f64) {
+        let mut frames = [Frame::identity(); MAX_JOINTS + 2];
+        if rows == 0 || !self.kin.frames_slice(q, &mut frames[..self.n + 2]) {
+            return (0.0, f64::INFINITY);
+        }
+        let links = self.n + 1;
+        let at = |r: usize, c: usize| def.get(c * rows + r).copied().unwrap_or(0.0);
+        let mut w = 0.0;
+        let mut min_clear = f64::INFINITY;
+        for o in 0..rows {
+            let c = Vector3::new(at(o, 0), at(o, 1), at(o, 2));
+            let u = Vector3::new(at(o, 3), at(o, 4), at(o, 5));
+            let un = u.norm();
+            if un == 0.0 {
+                continue;
+            }
+            let u = u / un;
+            let radius = 0.5 * at(o, 6);
+            for k in 0..links {
+                let clear = segment_line_distance(&frames[k].p, &frames[k + 1].p, &c, &u) - radius;
+                min_clear = min_clear.min(clear);
+                let weight = at(o, OBSTACLE_COLS + k);
+                if weight != 0.0 {
+                    w -= weight / clear.max(C_MIN);
+                }
+            }
+        }
+        (w, min_clear)
+    }
+}
+
+impl Block for CritFcn {
+    fn spec() -> &'static BlockSpec {
+        &SPEC
+    }
+
+    fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
+        let robot = load_robot(ctx)?;
+        let n = robot.joints();
+        let kin = AnyKin::new(&robot).ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
+        let obstacles = usize::try_from(ctx.int("numOfObstacles")).map_err(|_| InitError::param("numOfObstacles", "must be 0 or more"))?;
+        let mut qmid = vec![0.0; n];
+        let mut inv_range2 = vec![0.0; n];
+        if let Some(lim) = &robot.limits {
+            for (i, l) in lim.iter().enumerate().take(n) {
+                qmid[i] = 0.5 * (l.qmin + l.qmax);
+                inv_range2[i] = 1.0 / ((l.qmax - l.qmin) * (l.qmax - l.qmin));
+            }
+        }
+        let cols = OBSTACLE_COLS + n + 1;
+        ctx.set_input_type("Q", SignalType::Vector(n));
+        ctx.set_input_type("jointsLimitWeight", SignalType::Vector(n));
+        ctx.set_input_type("obstacleDef", SignalType::Matrix(obstacles, cols));
+        ctx.set_output_type("critFcn_dW_dQ", SignalType::Vector(n));
+        ctx.set_output_type("obstacles", SignalType::Matrix(obstacles, cols));
+        Ok(CritFcn {
+            kin,
+            n,
+            obstacles,
+            qmid,
+            inv_range2,
+            q: vec![0.0; n],
+            grad: vec![0.0; n],
+            scratch: vec![0.0; n],
+            def: vec![0.0; obstacles * cols],
+            w: 0.0,
+            min_clear: f64::INFINITY,
+        })
+    }
+
+    fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
+        let (gl, go) = (io.real(1), io.real(2));
+        let ok = {
+            let (q_in, weights, def) = (io.vector(0), io.vector(3), io.vector(4));
+            let finite = q_in.len() == self.n
+                && q_in.iter().chain(weights).chain(def).all(|v| v.is_finite())
+                && gl.is_finite()
+                && go.is_finite();
+            finite && self.evaluate(q_in, weights, def, gl, go)
+        };
+        if ok {
+            // Keep a copy of obstacleDef for the scene (scratch sized at init).
+            let def = io.vector(4);
+            let k = def.len().min(self.def.len());
+            self.def[..k].copy_from_slice(&def[..k]);
+        }
+        io.set_int(4, if ok { 0 } else { 1 });
+        io.set_real(0, self.w);
+        io.set_vector(1, &self.grad);
+        io.set_real(2, self.min_clear);
+        io.set_vector(3, &self.def);
+    }
+}
+
+impl CritFcn {
+    /// Computes `w`, its gradient and the clearance into the block's state; false (state
+    /// unchanged) if the result is not finite.
+    fn evaluate(&mut self, q_in: &[f64], weights: &[f64], def: &[f64], gl: f64, go: f64) -> bool {
+        self.q.copy_from_slice(q_in);
+        self.scratch.iter_mut().for_each(|g| *g = 0.0);
+        let mut grad = std::mem::take(&mut self.scratch);
+        let mut w = self.limits_part(q_in, weights, gl, &mut grad);
+        let (wo, min_clear) = self.obstacle_part(q_in, def, self.obstacles);
+        w += go * wo;
+        if self.obstacles > 0 && go != 0.0 {
+            for i in 0..self.n {
+                let qi = self.q[i];
+                self.q[i] = qi + FD_STEP;
+                let (wp, _) = self.obstacle_part(&self.q, def, self.obstacles);
+                self.q[i] = qi - FD_STEP;
+                let (wm, _) = self.obstacle_part(&self.q, def, self.obstacles);
+                self.q[i] = qi;
+                grad[i] += go * (wp - wm) / (2.0 * FD_STEP);
+            }
+        }
+        let ok = w.is_finite() && grad.iter().all(|g| g.is_finite());
+        if ok {
+            self.w = w;
+            self.min_clear = min_clear;
+            self.grad.copy_from_slice(&grad);
+        }
+        self.scratch = grad;
+        ok
+    }
+}

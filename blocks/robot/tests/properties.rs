@@ -1,0 +1,172 @@
+//! Property tests of the JOG core over random robots (3 to 9 joints, revolute and prismatic,
+//! random compensation and limits), all jog modes, 1..6 controlled DoFs, random and changing
+//! commands, with and without the null-space optimisation. Every step is checked:
+//! `|dQ_i| <= dqmax_i`, `q` inside `[qmin, qmax]`, no NaN, the controlled end-effector velocity
+//! equal to `factor · dX` (parallel, scaled) while moving, and the null-space term moving no
+//! controlled DoF. 512 cases x 200 steps = 102,400 steps.
+
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector6};
+use proptest::prelude::*;
+use rexy_robot::jog::{JogCore, JogInput, JogMode, JogParams, Status};
+use rexy_robot::model::{Compensation, DhRow, JointType, Limit, Pose, Robot};
+use rexy_robot::solve::{self, Factor};
+
+const STEPS: usize = 200;
+const TS: f64 = 0.01;
+
+#[derive(Debug, Clone)]
+struct Case {
+    robot: Robot,
+    q0: Vec<f64>,
+    m: usize,
+    mode: JogMode,
+    p: [f64; 36],
+    optimize: bool,
+    gain: f64,
+    commands: Vec<[f64; 6]>,
+}
+
+fn joint() -> impl Strategy<Value = (DhRow, Limit, f64)> {
+    let alpha = prop_oneof![Just(std::f64::consts::FRAC_PI_2), Just(-std::f64::consts::FRAC_PI_2), Just(0.0), -3.0..3.0f64];
+    (-0.3..0.3f64, 0.0..0.4f64, alpha, -3.0..3.0f64, prop::bool::weighted(0.2), 0.1..1.0f64, 0.1..1.0f64, prop::option::of(0.2..2.0f64), 0.0..1.0f64)
+        .prop_map(|(d, a, alpha, theta, prismatic, lo, hi, dqmax, t)| {
+            let kind = if prismatic { JointType::Prismatic } else { JointType::Revolute };
+            let scale = if prismatic { 0.5 } else { 2.5 };
+            let (qmin, qmax) = (-lo * scale, hi * scale);
+            let q0 = qmin + t * (qmax - qmin);
+            (DhRow { d, a, alpha, theta, kind, label: String::new() }, Limit { label: String::new(), qmin, qmax, dqmax }, q0)
+        })
+}
+
+fn pose() -> impl Strategy<Value = Pose> {
+    (prop::array::uniform3(-0.5..0.5f64), prop::array::uniform3(-3.0..3.0f64)).prop_map(|(xyz, zyx)| Pose { xyz, zyx })
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    (3usize..=9)
+        .prop_flat_map(|n| {
+            (
+                prop::collection::vec(joint(), n),
+                pose(),
+                pose(),
+                1usize..=n.min(6),
+                0i64..4,
+                prop::array::uniform32(-0.3..0.3f64),
+                prop::array::uniform4(-0.3..0.3f64),
+                any::<bool>(),
+                0.0..2.0f64,
+                prop::collection::vec(prop::array::uniform6(-1.0..1.0f64), 4),
+                prop::array::uniform4(0.01..2.0f64),
+            )
+        })
+        .prop_map(|(joints, base, end_eff, m, mode, p32, p4, optimize, gain, mut commands, mags)| {
+            let mut p = [0.0; 36];
+            for (k, v) in p32.iter().chain(p4.iter()).enumerate() {
+                p[k] = *v;
+            }
+            for i in 0..6 {
+                p[i * 6 + i] += 1.0;
+            }
+            for (c, mag) in commands.iter_mut().zip(mags) {
+                c.iter_mut().for_each(|v| *v *= mag);
+            }
+            let q0 = joints.iter().map(|j| j.2).collect();
+            let robot = Robot {
+                dh: joints.iter().map(|j| j.0.clone()).collect(),
+                comp: Compensation { base, end_eff },
+                limits: Some(joints.iter().map(|j| j.1.clone()).collect()),
+            };
+            Case { robot, q0, m, mode: JogMode::from_index(mode).unwrap(), p, optimize, gain, commands }
+        })
+}
+
+fn skew_free_rotation(mode: JogMode, r: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    match mode {
+        JogMode::World | JogMode::User => (Matrix3::identity(), Matrix3::identity()),
+        JogMode::Tool => (r.transpose(), r.transpose()),
+        JogMode::WorldTool => (Matrix3::identity(), r.transpose()),
+    }
+}
+
+/// Runs a case for `N` joints; returns the number of steps that moved.
+fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
+    let params = JogParams { ctrl_dofs: c.m, mode: c.mode, optimize: c.optimize, dq_max: 1.0, ..JogParams::default() };
+    let mut jog = JogCore::<N>::new(&c.robot, params).unwrap();
+    let (qmin, qmax, dqmax) = (jog.qmin, jog.qmax, jog.dqmax);
+    jog.set_q(&SVector::from_column_slice(&c.q0));
+    let pm = Matrix6::from_column_slice(&c.p);
+    let mut moved = 0;
+    for step in 0..STEPS {
+        let q = *jog.q();
+        // Eq. (10) gradient, as critFcn computes it, times a gain.
+        let g = SVector::<f64, N>::from_fn(|i, _| -c.gain * (q[i] - 0.5 * (qmin[i] + qmax[i])) / (N as f64 * (qmax[i] - qmin[i]).powi(2)) * 50.0);
+        let cmd = c.commands[(step / 50) % c.commands.len()];
+        let inp = JogInput { q_init: &[], dx: &cmd, enable: true, reset: false, critfcn_w: 0.0, dw_dq: g.as_slice(), int_stop: false, p: &c.p };
+        let o = *jog.step(&inp, TS);
+        prop_assert!(o.q.iter().chain(o.dq.iter()).chain(o.x.iter()).all(|v| v.is_finite()), "NaN at step {step}");
+        prop_assert!(o.factor.is_finite() && o.factor_singularity.is_finite() && o.manipulability.is_finite());
+        for i in 0..N {
+            prop_assert!(o.dq[i].abs() <= dqmax[i], "joint {i}: |dq| = {} > {}", o.dq[i].abs(), dqmax[i]);
+            prop_assert!(o.q[i] >= qmin[i] && o.q[i] <= qmax[i], "joint {i}: q = {} outside [{}, {}]", o.q[i], qmin[i], qmax[i]);
+        }
+        // The controlled Jacobian at the step's q, built independently of the core.
+        let mut j = SMatrix::<f64, 6, N>::zeros();
+        let t = jog.kin.fk_jac(&q, &mut j);
+        let (tr, rr) = skew_free_rotation(c.mode, &t.r);
+        let mut jc = SMatrix::<f64, 6, N>::zeros();
+        jc.fixed_rows_mut::<3>(0).copy_from(&(tr * j.fixed_rows::<3>(0)));
+        jc.fixed_rows_mut::<3>(3).copy_from(&(rr * j.fixed_rows::<3>(3)));
+        if c.mode == JogMode::User {
+            jc = pm * j;
+        }
+        for r in c.m..6 {
+            jc.row_mut(r).fill(0.0);
+        }
+        let mut dx = Vector6::zeros();
+        for r in 0..c.m {
+            dx[r] = cmd[r];
+        }
+        if o.dq.norm() > 0.0 {
+            moved += 1;
+            // End-effector velocity = factor · dX (same direction), in the controlled rows.
+            let v = jc * o.dq;
+            let err = (v - dx * o.factor).norm();
+            prop_assert!(err <= 1e-6 * (o.factor * dx.norm()).max(1e-9), "step {step}: |J dQ - k dX| = {err}, k = {}, status {:?}", o.factor, o.status);
+        } else {
+            prop_assert!(matches!(o.status, Status::Ok | Status::SingularityStop | Status::JointLimitStop), "{:?}", o.status);
+        }
+        // The null-space term moves no controlled DoF.
+        let f = Factor::new(&jc, c.m, 0.0);
+        if f.chol && o.factor_singularity >= 0.1 {
+            let dn = solve::null_space(&jc, &f, &g);
+            let e = (jc * dn).norm();
+            prop_assert!(e <= 1e-9 * g.norm().max(1.0), "null-space term moves the task by {e}");
+        }
+    }
+    Ok(moved)
+}
+
+static MOVED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static CASES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 512, failure_persistence: None, ..ProptestConfig::default() })]
+    #[test]
+    fn jog_is_safe_on_random_robots(c in case()) {
+        let moved = match c.robot.joints() {
+            3 => run::<3>(&c)?,
+            4 => run::<4>(&c)?,
+            5 => run::<5>(&c)?,
+            6 => run::<6>(&c)?,
+            7 => run::<7>(&c)?,
+            8 => run::<8>(&c)?,
+            9 => run::<9>(&c)?,
+            n => unreachable!("{n}"),
+        };
+        let total = MOVED.fetch_add(moved, std::sync::atomic::Ordering::Relaxed) + moved;
+        let cases = CASES.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if std::env::var_os("JOG_PROP_STATS").is_some() {
+            eprintln!("case {cases}: n={} m={} {:?} opt={} moved {moved}/{STEPS}; total moved {total}", c.robot.joints(), c.m, c.mode, c.optimize);
+        }
+    }
+}

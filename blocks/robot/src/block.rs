@@ -150,6 +150,8 @@ pub struct Jog {
     dh: Vec<[f64; 5]>,
     comp: [[f64; 6]; 2],
     limits: Vec<[f64; 3]>,
+    /// The constant tables are written on the first step of a run only.
+    tables_written: bool,
 }
 
 impl Jog {
@@ -211,7 +213,7 @@ impl Block for Jog {
         ctx.set_output_type("DHpar", SignalType::Matrix(n, 5));
         ctx.set_output_type("baseEndEffComp", SignalType::Matrix(2, 6));
         ctx.set_output_type("jointsLimits", SignalType::Matrix(n, 3));
-        Ok(Jog { core, dh, comp, limits })
+        Ok(Jog { core, dh, comp, limits, tables_written: false })
     }
 
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
@@ -241,12 +243,16 @@ impl Block for Jog {
         io.set_int(port::JOINT, o.joint as i64);
         io.set_real(port::FACTOR, o.factor);
         io.set_real(port::MANIP, o.manipulability);
-        write_rows(io, port::DHPAR, &self.dh);
-        write_rows(io, port::COMP, &self.comp);
-        write_rows(io, port::LIMITS, &self.limits);
+        if !self.tables_written {
+            write_rows(io, port::DHPAR, &self.dh);
+            write_rows(io, port::COMP, &self.comp);
+            write_rows(io, port::LIMITS, &self.limits);
+            self.tables_written = true;
+        }
     }
 
     fn reset(&mut self) {
         self.core.reset();
+        self.tables_written = false;
     }
 }

@@ -244,6 +244,7 @@ impl<const N: usize> JogCore<N> {
         self.initialized = false;
         self.latched = false;
         self.q = SVector::zeros();
+        self.out.dq = SVector::zeros();
     }
 
     pub fn q(&self) -> &SVector<f64, N> {
@@ -254,6 +255,7 @@ impl<const N: usize> JogCore<N> {
     pub fn set_q(&mut self, q: &SVector<f64, N>) {
         self.q = *q;
         self.initialized = true;
+        self.out.dq = SVector::zeros();
     }
 
     /// The controlled Jacobian (6 x N, rows `m..6` zero).
@@ -328,36 +330,20 @@ impl<const N: usize> JogCore<N> {
     }
 
     /// One sample: `period_s` is the task period `Ts`.
+    ///
+    /// The integrator comes first: `Q_k = Q_{k-1} + dQ_{k-1} Ts` (unless `RESET`, `intStop`,
+    /// `ENABLE` false or a fault), then `X`, `T_eb` and the new `dQ_k` are computed at `Q_k`,
+    /// so every output of a sample belongs to the same configuration, and `dQ_k` was limited
+    /// so that `Q_{k+1}` stays inside the joint limits.
     pub fn step(&mut self, inp: &JogInput<'_>, period_s: f64) -> &JogOutput<N> {
-        let o = &mut self.out;
-        o.ie = err::NONE;
-        o.singularity_stop = false;
-        o.joints_limit_stop = [0.0; N];
-        o.joint = 0;
-        o.factor = 0.0;
-        o.dq = SVector::zeros();
-
-        // Integrator initial condition.
-        if inp.reset || !self.initialized {
-            if inp.q_init.len() >= N && inp.q_init[..N].iter().all(|v| v.is_finite()) {
-                self.q = SVector::from_column_slice(&inp.q_init[..N]);
-            } else {
-                o.ie = err::Q_INIT_NOT_FINITE;
-                if !self.initialized {
-                    // No good Q yet: the configuration closest to zero inside the limits.
-                    self.q = SVector::<f64, N>::zeros().sup(&self.qmin).inf(&self.qmax);
-                }
-            }
-            self.initialized = true;
-            self.latched = false;
-        }
-
+        let mut ie = err::NONE;
+        // Inputs.
         let mut p = Matrix6::<f64>::identity();
         if self.params.mode == JogMode::User {
             if inp.p.len() == 36 && inp.p.iter().all(|v| v.is_finite()) {
                 p = Matrix6::from_column_slice(inp.p);
-            } else if o.ie == err::NONE {
-                o.ie = err::P_NOT_FINITE;
+            } else {
+                ie = err::P_NOT_FINITE;
             }
         }
         let m = self.params.ctrl_dofs.min(6);
@@ -365,30 +351,64 @@ impl<const N: usize> JogCore<N> {
         for i in 0..m {
             dx[i] = inp.dx.get(i).copied().unwrap_or(0.0);
         }
-        if !dx.iter().all(|v| v.is_finite()) && o.ie == err::NONE {
-            o.ie = err::DX_NOT_FINITE;
+        if !dx.iter().all(|v| v.is_finite()) {
+            ie = err::DX_NOT_FINITE;
         }
         let mut g = SVector::<f64, N>::zeros();
         if self.params.optimize {
             for i in 0..N {
                 g[i] = inp.dw_dq.get(i).copied().unwrap_or(0.0);
             }
-            if (!g.iter().all(|v| v.is_finite()) || !inp.critfcn_w.is_finite()) && o.ie == err::NONE {
-                o.ie = err::GRADIENT_NOT_FINITE;
+            if !g.iter().all(|v| v.is_finite()) || !inp.critfcn_w.is_finite() {
+                ie = err::GRADIENT_NOT_FINITE;
             }
         }
 
-        let ready = o.ie == err::NONE;
-        if !ready || inp.reset || !inp.enable {
-            let status = if !ready { Status::InputFault } else { Status::Disabled };
-            self.finish(status, period_s, true);
+        // The integrator.
+        if inp.reset || !self.initialized {
+            if inp.q_init.len() >= N && inp.q_init[..N].iter().all(|v| v.is_finite()) {
+                self.q = SVector::from_column_slice(&inp.q_init[..N]);
+            } else {
+                ie = err::Q_INIT_NOT_FINITE;
+                if !self.initialized {
+                    // No good Q yet: the configuration closest to zero inside the limits.
+                    self.q = SVector::<f64, N>::zeros().sup(&self.qmin).inf(&self.qmax);
+                }
+            }
+            self.initialized = true;
+            self.latched = false;
+            self.out.dq = SVector::zeros();
+        } else if inp.enable && !inp.int_stop && ie == err::NONE {
+            let mut qn = self.q + self.out.dq * period_s;
+            if self.params.check_joints_limit {
+                qn = qn.sup(&self.qmin).inf(&self.qmax);
+            }
+            if qn.iter().all(|v| v.is_finite()) {
+                self.q = qn;
+            }
+        }
+
+        let o = &mut self.out;
+        o.ie = ie;
+        o.singularity_stop = false;
+        o.joints_limit_stop = [0.0; N];
+        o.joint = 0;
+        o.factor = 0.0;
+        o.dq = SVector::zeros();
+        o.q = self.q;
+        if ie != err::NONE || inp.reset || !inp.enable {
+            o.status = if ie != err::NONE { Status::InputFault } else { Status::Disabled };
+            o.t_eb = self.kin.fk(&self.q);
+            o.x = pose_of(&o.t_eb);
             return &self.out;
         }
 
         let q = self.q;
-        let mut t_eb = self.out.t_eb;
+        let mut t_eb = Frame::identity();
         let task = self.task(&q, &dx, &p, &mut t_eb);
         let o = &mut self.out;
+        o.t_eb = t_eb;
+        o.x = pose_of(&t_eb);
         o.manipulability = task.factor.manipulability;
         o.factor_singularity = task.k_s;
         let kmin = self.params.factor_min;
@@ -408,7 +428,7 @@ impl<const N: usize> JogCore<N> {
                 if !leaving {
                     self.out.singularity_stop = true;
                     self.out.joint = task.joint;
-                    self.finish(Status::SingularityStop, period_s, true);
+                    self.out.status = Status::SingularityStop;
                     return &self.out;
                 }
             }
@@ -472,15 +492,16 @@ impl<const N: usize> JogCore<N> {
         for i in 0..N {
             dq[i] = dq[i].clamp(-self.dqmax[i], self.dqmax[i]);
         }
+        let o = &mut self.out;
         if !dq.iter().all(|v| v.is_finite()) {
-            self.out.ie = err::NUMERICAL;
-            self.finish(Status::InputFault, period_s, true);
+            o.ie = err::NUMERICAL;
+            o.status = Status::InputFault;
             return &self.out;
         }
-        self.out.dq = dq;
-        self.out.factor = k_v * k_l;
-        self.out.joint = joint;
-        self.finish(status, period_s, inp.int_stop);
+        o.dq = if status == Status::JointLimitStop { SVector::zeros() } else { dq };
+        o.factor = k_v * k_l;
+        o.joint = joint;
+        o.status = status;
         &self.out
     }
 
@@ -490,26 +511,6 @@ impl<const N: usize> JogCore<N> {
         let mut t = Frame::identity();
         let next = self.task(&q_next, dx, p, &mut t);
         next.k_s > task.k_s * (1.0 + 1e-9)
-    }
-
-    /// Integrates (unless `hold`), refreshes `Q`, `X`, `T_eb` and sets the status.
-    fn finish(&mut self, status: Status, period_s: f64, hold: bool) {
-        if !hold {
-            let mut qn = self.q + self.out.dq * period_s;
-            if self.params.check_joints_limit {
-                qn = qn.sup(&self.qmin).inf(&self.qmax);
-            }
-            if qn.iter().all(|v| v.is_finite()) {
-                self.q = qn;
-            }
-        }
-        if status == Status::Disabled || status == Status::InputFault || status == Status::SingularityStop || status == Status::JointLimitStop {
-            self.out.dq = SVector::zeros();
-        }
-        self.out.status = status;
-        self.out.q = self.q;
-        self.out.t_eb = self.kin.fk(&self.q);
-        self.out.x = pose_of(&self.out.t_eb);
     }
 }
 

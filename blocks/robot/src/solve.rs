@@ -23,9 +23,12 @@ pub const EIG_TOL: f64 = 1e-10;
 /// A factorisation of `A = J J^T + lambda^2 I` that applies `A+`.
 #[derive(Debug, Clone, Copy)]
 pub struct Factor {
-    /// Lower Cholesky factor (valid when `chol`).
-    l: Matrix6<f64>,
-    /// Eigenvectors and inverted (truncated) eigenvalues (valid when `!chol`).
+    /// Lower Cholesky factor of the m x m block, row-major (valid when `chol`).
+    l: [[f64; 6]; 6],
+    /// `1 / L_ii`.
+    inv_diag: [f64; 6],
+    m: usize,
+    /// Eigenvectors and inverted (truncated) eigenvalues of the padded A (valid when `!chol`).
     u: Matrix6<f64>,
     inv: Vector6<f64>,
     pub chol: bool,
@@ -37,36 +40,48 @@ pub struct Factor {
 }
 
 impl Factor {
-    /// Factors `A = J J^T + damping2 · I` over the first `m` rows of `j`.
+    /// Factors `A = J J^T + damping2 · I` over the first `m` rows of `j` (rows `m..6` of `j`
+    /// must be zero).
     pub fn new<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize, damping2: f64) -> Factor {
-        let mut a = j * j.transpose();
-        for i in 0..6 {
-            if i < m {
-                a[(i, i)] += damping2;
-            } else {
-                for k in 0..6 {
-                    a[(i, k)] = 0.0;
-                    a[(k, i)] = 0.0;
+        let m = m.min(6);
+        let js = j.as_slice(); // column-major: js[c * 6 + r]
+        let mut a = [[0.0f64; 6]; 6];
+        for c in 0..N {
+            let col = &js[c * 6..c * 6 + 6];
+            for i in 0..m {
+                let ji = col[i];
+                for k in 0..=i {
+                    a[i][k] += ji * col[k];
                 }
-                a[(i, i)] = 1.0;
             }
         }
-        let scale = (0..m).map(|i| a[(i, i)]).fold(1.0_f64, f64::max);
+        let mut scale = 1.0_f64;
+        for (i, row) in a.iter_mut().enumerate().take(m) {
+            row[i] += damping2;
+            scale = scale.max(row[i]);
+        }
         let mut f = Factor {
-            l: Matrix6::zeros(),
+            l: [[0.0; 6]; 6],
+            inv_diag: [0.0; 6],
+            m,
             u: Matrix6::identity(),
             inv: Vector6::zeros(),
             chol: false,
             manipulability: 0.0,
             rank_deficiency: 0,
         };
-        if let Some((l, det_sqrt)) = cholesky(&a, m, CHOL_TOL * scale) {
-            f.l = l;
-            f.chol = true;
-            f.manipulability = det_sqrt;
+        if f.cholesky(&a, CHOL_TOL * scale) {
             return f;
         }
-        let eig = a.symmetric_eigen();
+        // Ill-conditioned or rank-deficient: eigen-decomposition of the padded matrix.
+        let mut full = Matrix6::<f64>::identity();
+        for i in 0..m {
+            for k in 0..=i {
+                full[(i, k)] = a[i][k];
+                full[(k, i)] = a[i][k];
+            }
+        }
+        let eig = full.symmetric_eigen();
         let lmax = eig.eigenvalues.iter().fold(1.0_f64, |acc, &x| acc.max(x));
         let mut det = 1.0;
         for i in 0..6 {
@@ -83,61 +98,66 @@ impl Factor {
         f
     }
 
-    /// `A+ b` (rows `m..6` of `b` must be zero).
+    /// Cholesky of the lower triangle of `a` (m x m); false when a pivot is below `tol`.
+    fn cholesky(&mut self, a: &[[f64; 6]; 6], tol: f64) -> bool {
+        let m = self.m;
+        let mut det_sqrt = 1.0;
+        for jj in 0..m {
+            let mut d = a[jj][jj];
+            for k in 0..jj {
+                d -= self.l[jj][k] * self.l[jj][k];
+            }
+            if !(d > tol) {
+                return false;
+            }
+            let ljj = d.sqrt();
+            self.l[jj][jj] = ljj;
+            self.inv_diag[jj] = 1.0 / ljj;
+            det_sqrt *= ljj;
+            for i in jj + 1..m {
+                let mut s = a[i][jj];
+                for k in 0..jj {
+                    s -= self.l[i][k] * self.l[jj][k];
+                }
+                self.l[i][jj] = s * self.inv_diag[jj];
+            }
+        }
+        self.chol = true;
+        self.manipulability = det_sqrt;
+        true
+    }
+
+    /// `A+ b` (rows `m..6` of `b` are ignored and come back zero).
     #[inline]
     pub fn apply(&self, b: &Vector6<f64>) -> Vector6<f64> {
         if self.chol {
-            let mut y = *b;
+            let m = self.m;
+            let mut y = [0.0f64; 6];
             // L y' = b, then L^T x = y'.
-            for i in 0..6 {
-                let mut s = y[i];
+            for i in 0..m {
+                let mut s = b[i];
                 for k in 0..i {
-                    s -= self.l[(i, k)] * y[k];
+                    s -= self.l[i][k] * y[k];
                 }
-                y[i] = s / self.l[(i, i)];
+                y[i] = s * self.inv_diag[i];
             }
-            for i in (0..6).rev() {
+            for i in (0..m).rev() {
                 let mut s = y[i];
-                for k in i + 1..6 {
-                    s -= self.l[(k, i)] * y[k];
+                for k in i + 1..m {
+                    s -= self.l[k][i] * y[k];
                 }
-                y[i] = s / self.l[(i, i)];
+                y[i] = s * self.inv_diag[i];
             }
-            y
+            Vector6::from(y)
         } else {
-            let c = self.u.transpose() * b;
+            let mut bm = *b;
+            for i in self.m..6 {
+                bm[i] = 0.0;
+            }
+            let c = self.u.transpose() * bm;
             self.u * c.component_mul(&self.inv)
         }
     }
-}
-
-/// Cholesky of the (padded) 6x6 `a`; `None` when a pivot of the first `m` rows is below `tol`.
-/// Also returns the product of the first `m` diagonal entries of `L` (`sqrt(det)`).
-fn cholesky(a: &Matrix6<f64>, m: usize, tol: f64) -> Option<(Matrix6<f64>, f64)> {
-    let mut l = Matrix6::zeros();
-    let mut det_sqrt = 1.0;
-    for j in 0..6 {
-        let mut d = a[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
-        }
-        if !(d > tol) {
-            return None;
-        }
-        let ljj = d.sqrt();
-        l[(j, j)] = ljj;
-        if j < m {
-            det_sqrt *= ljj;
-        }
-        for i in j + 1..6 {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = s / ljj;
-        }
-    }
-    Some((l, det_sqrt))
 }
 
 /// `dq_p = J^T A+ dx`.

@@ -95,8 +95,10 @@ fn joint_lands_on_its_limit_stops_and_backs_out() {
     assert_eq!(*jog.q(), q_stop);
     let back: Vec<f64> = twist.iter().map(|v| -v).collect();
     let o = *jog.step(&input(&back), 0.01);
-    assert!(o.dq.norm() > 0.0 && o.q[3] < qmax3, "a command away from the limit moves again");
+    assert!(o.dq[3] < 0.0, "a command away from the limit moves again");
     assert_eq!(o.joints_limit_stop, [0.0; 7]);
+    let o = *jog.step(&input(&back), 0.01);
+    assert!(o.q[3] < qmax3);
 }
 
 #[test]
@@ -139,8 +141,11 @@ fn reset_enable_and_int_stop() {
     let q_init = [0.1, -0.3, 0.4, 0.2, 0.7, 0.1];
     let dx = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0];
     let o = *jog.step(&JogInput { q_init: &q_init, ..input(&dx) }, 0.01);
-    // The first step takes Q_init and moves from it.
+    // The first step takes Q_init and computes dQ there; the next integrates it.
+    assert_eq!(o.q, SVector::from(q_init));
+    assert!(o.dq.norm() > 0.0);
     let expect: SVector<f64, 6> = SVector::from(q_init) + o.dq * 0.01;
+    let o = *jog.step(&input(&dx), 0.01);
     assert!((o.q - expect).norm() < 1e-15);
     let o = *jog.step(&JogInput { enable: false, ..input(&dx) }, 0.01);
     assert_eq!(o.status, Status::Disabled);

@@ -109,9 +109,10 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
             prop_assert!(o.dq[i].abs() <= dqmax[i], "joint {i}: |dq| = {} > {}", o.dq[i].abs(), dqmax[i]);
             prop_assert!(o.q[i] >= qmin[i] && o.q[i] <= qmax[i], "joint {i}: q = {} outside [{}, {}]", o.q[i], qmin[i], qmax[i]);
         }
-        // The controlled Jacobian at the step's q, built independently of the core.
+        // The controlled Jacobian at the output Q (where dQ was computed), built independently
+        // of the core.
         let mut j = SMatrix::<f64, 6, N>::zeros();
-        let t = jog.kin.fk_jac(&q, &mut j);
+        let t = jog.kin.fk_jac(&o.q, &mut j);
         let (tr, rr) = skew_free_rotation(c.mode, &t.r);
         let mut jc = SMatrix::<f64, 6, N>::zeros();
         jc.fixed_rows_mut::<3>(0).copy_from(&(tr * j.fixed_rows::<3>(0)));

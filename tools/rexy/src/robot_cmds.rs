@@ -173,6 +173,82 @@ pub fn bench(c: BenchCmd) -> anyhow::Result<ExitCode> {
     }
 }
 
-fn bench_jog(_a: BenchJogArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("rexy bench jog is not built yet")
+/// Steps per block of the benchmark: the command flips direction between blocks so the robot
+/// keeps moving back and forth (joint positions change every step) instead of running into a
+/// limit.
+const BENCH_BLOCK: u64 = 1000;
+
+fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
+    use rexy_runtime::block::DiskFiles;
+    use rexy_runtime::testing::Harness;
+    use rexy_runtime::ParamValue;
+    let robot = load(&a.dh, a.comp.as_deref(), a.limits.as_deref())?;
+    let n = robot.joints();
+    if !(1..=6).contains(&a.ctrl_dofs) || a.ctrl_dofs > n {
+        return Err(invalid(format!("--ctrl-dofs: {} is outside 1..={}", a.ctrl_dofs, n.min(6))));
+    }
+    if a.steps == 0 {
+        return Err(invalid("--steps: must be at least 1"));
+    }
+    let path = |p: &std::path::Path| ParamValue::Str(p.to_string_lossy().into_owned());
+    let mut params = vec![
+        ("numOfJoints", ParamValue::Int(n as i64)),
+        ("DHpar_CSVfile", path(&a.dh)),
+        ("numOfCtrDoFs", ParamValue::Int(a.ctrl_dofs as i64)),
+        ("optimize", ParamValue::Bool(a.optimize)),
+    ];
+    if let Some(c) = &a.comp {
+        params.push(("baseEndEffComp_CSVfile", path(c)));
+    }
+    if let Some(l) = &a.limits {
+        params.push(("jointsLimit", path(l)));
+    }
+    let mut h = Harness::with_files::<rexy_robot::Jog>(&params, 0.001, std::path::Path::new("."), &DiskFiles)
+        .map_err(|e| invalid(e.to_string()))?;
+    // A generic, non-singular start inside the limits.
+    let q0: Vec<f64> = (0..n)
+        .map(|i| {
+            let q = 0.4 * ((i + 1) as f64).sin();
+            match robot.limits.as_ref().and_then(|l| l.get(i)) {
+                Some(l) => q.clamp(l.qmin + 0.25 * (l.qmax - l.qmin), l.qmax - 0.25 * (l.qmax - l.qmin)),
+                None => q,
+            }
+        })
+        .collect();
+    h.set_vector("Q_init", &q0);
+    h.set_bool("ENABLE", true);
+    h.set_vector("critFcn_dW_dQ", &vec![0.01; n]);
+    let dx = [0.05, -0.03, 0.04, 0.1, -0.1, 0.05];
+    let mut elapsed = std::time::Duration::ZERO;
+    let mut done = 0;
+    let mut sign = 1.0;
+    // Blocks whose last step still moved (not stopped by a limit or a singularity).
+    let mut moving_blocks = 0u64;
+    let mut blocks = 0u64;
+    while done < a.steps {
+        let k = BENCH_BLOCK.min(a.steps - done);
+        let cmd: Vec<f64> = dx.iter().map(|v| v * sign).collect();
+        h.set_vector("dX", &cmd);
+        let t0 = std::time::Instant::now();
+        for _ in 0..k {
+            h.step();
+        }
+        elapsed += t0.elapsed();
+        std::hint::black_box(h.vector("Q"));
+        blocks += 1;
+        if h.vector("dQ").iter().any(|v| *v != 0.0) {
+            moving_blocks += 1;
+        }
+        done += k;
+        sign = -sign;
+    }
+    let ns = elapsed.as_nanos() as f64 / a.steps as f64;
+    emit(&json!({
+        "dof": n,
+        "ctrl_dofs": a.ctrl_dofs,
+        "steps": a.steps,
+        "ns_per_step": ns,
+        "moving_fraction": moving_blocks as f64 / blocks as f64,
+    }))?;
+    Ok(ExitCode::SUCCESS)
 }

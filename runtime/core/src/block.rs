@@ -84,6 +84,20 @@ pub enum PortDefault {
     Real(f64),
 }
 
+impl PortDefault {
+    /// The value an unconnected input of type `ty` carries.
+    pub fn value(self, ty: SignalType) -> Value {
+        match (ty, self) {
+            (SignalType::Bool, PortDefault::Bool(b)) => Value::Bool(b),
+            (SignalType::Int, PortDefault::Int(i)) => Value::Int(i),
+            (SignalType::Real, PortDefault::Real(x)) => Value::Real(x),
+            (SignalType::Real, PortDefault::Int(i)) => Value::Real(i as f64),
+            (SignalType::Vector(n), PortDefault::Real(x)) => Value::Vector(nalgebra::DVector::from_element(n, x)),
+            _ => ty.zero(),
+        }
+    }
+}
+
 /// A port declaration.
 #[derive(Debug, Clone, Copy)]
 pub struct PortSpec {

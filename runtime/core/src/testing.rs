@@ -52,7 +52,8 @@ impl Harness {
         let block = T::init(&mut ctx)?;
         let (input_types, output_types) =
             ctx.port_types().map_err(|p| InitError::Other(format!("port `{p}` was not sized by init")))?;
-        let mut signals: Vec<Value> = input_types.iter().map(|t| t.zero()).collect();
+        // Inputs start at the value an unconnected input carries in a diagram.
+        let mut signals: Vec<Value> = input_types.iter().zip(spec.inputs).map(|(t, p)| p.default.value(*t)).collect();
         signals.extend(output_types.iter().map(|t| t.zero()));
         let inputs = (0..input_types.len()).collect();
         let mut h = Harness {

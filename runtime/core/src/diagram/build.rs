@@ -570,7 +570,7 @@ impl Loader<'_> {
                         Some(l) => first_out[l.src.0] + l.src.1,
                         None => {
                             let ty = b.in_types[pi].unwrap_or(SignalType::Real);
-                            signals.push(default_value(ty, p.default));
+                            signals.push(p.default.value(ty));
                             signals.len() - 1
                         }
                     };
@@ -617,17 +617,6 @@ impl Loader<'_> {
             });
         }
         Ok(plans)
-    }
-}
-
-fn default_value(ty: SignalType, d: PortDefault) -> Value {
-    match (ty, d) {
-        (SignalType::Bool, PortDefault::Bool(b)) => Value::Bool(b),
-        (SignalType::Int, PortDefault::Int(i)) => Value::Int(i),
-        (SignalType::Real, PortDefault::Real(x)) => Value::Real(x),
-        (SignalType::Real, PortDefault::Int(i)) => Value::Real(i as f64),
-        (SignalType::Vector(n), PortDefault::Real(x)) => Value::Vector(nalgebra::DVector::from_element(n, x)),
-        _ => ty.zero(),
     }
 }
 

@@ -4,6 +4,7 @@
 
 use crate::jog::{AnyJog, JogInput, JogMode, JogParams};
 use crate::model::{self, Robot};
+use crate::userframe::UserFrame;
 use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
 use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx};
 
@@ -79,6 +80,12 @@ const PARAMS: &[ParamSpec] = &[
     ParamSpec::new("factor_hysteresis", K::Real, D::Real(0.2), "a singularity stop stays latched until k_s >= factor_min (1 + factor_hysteresis)").min(0.0).max(100.0),
     ParamSpec::new("dls_lambda", K::Real, D::Real(0.0), "damped least squares: maximal damping (0 = exact pseudo-inverse)").min(0.0),
     ParamSpec::new("dls_sigma", K::Real, D::Real(0.05), "damping ramps in as sigma_min of the controlled Jacobian falls below this").min(1e-12),
+    ParamSpec::new("userFrame", K::Choice(&["P", "laserPlane", "pipe"]), D::Str("P"), "JOGmode 3: P from the input, or computed each sample: laser spot on a plane (ROBIN 1), pipe cylindrical coordinates (ROBIN 2)"),
+    ParamSpec::new("planeOrigin", K::RealVec, D::RealVec(&[0.0, 0.0, 0.0]), "laserPlane: a point O_r of the plane (base frame)").unit("m"),
+    ParamSpec::new("planeNormal", K::RealVec, D::RealVec(&[0.0, 0.0, 1.0]), "laserPlane: the plane's normal z_r"),
+    ParamSpec::new("planeX", K::RealVec, D::RealVec(&[1.0, 0.0, 0.0]), "laserPlane: the plane's x axis x_r (dX[0], dX[1] jog the spot along x_r, z_r x x_r)"),
+    ParamSpec::new("pipeAxisPoint", K::RealVec, D::RealVec(&[0.0, 0.0, 0.0]), "pipe: a point on the pipe axis (base frame)").unit("m"),
+    ParamSpec::new("pipeAxisDir", K::RealVec, D::RealVec(&[0.0, 0.0, 1.0]), "pipe: the pipe axis direction (dX: along, around, away from the axis; heading rate)"),
 ];
 
 static SPEC: BlockSpec = BlockSpec {
@@ -177,6 +184,7 @@ impl Jog {
             factor_hysteresis: ctx.real("factor_hysteresis"),
             dls_lambda: ctx.real("dls_lambda"),
             dls_sigma: ctx.real("dls_sigma"),
+            user_frame: Self::user_frame(ctx)?,
         };
         for (name, v) in [("dQ_max", p.dq_max), ("factor_min", p.factor_min), ("factor_hysteresis", p.factor_hysteresis), ("dls_lambda", p.dls_lambda), ("dls_sigma", p.dls_sigma)] {
             if !v.is_finite() {
@@ -187,6 +195,25 @@ impl Jog {
             return Err(InitError::param("dQ_max", "must be positive"));
         }
         Ok(p)
+    }
+}
+
+impl Jog {
+    fn vec3(ctx: &InitCtx<'_>, name: &str) -> Result<[f64; 3], InitError> {
+        let v = ctx.real_vec(name);
+        match v {
+            [a, b, c] if v.iter().all(|x| x.is_finite()) => Ok([*a, *b, *c]),
+            _ => Err(InitError::param(name, format!("needs 3 finite numbers, got {v:?}"))),
+        }
+    }
+    fn user_frame(ctx: &InitCtx<'_>) -> Result<UserFrame, InitError> {
+        Ok(match ctx.string("userFrame") {
+            "laserPlane" => UserFrame::laser_plane(Self::vec3(ctx, "planeOrigin")?, Self::vec3(ctx, "planeNormal")?, Self::vec3(ctx, "planeX")?)
+                .ok_or_else(|| InitError::param("planeX", "planeNormal must be non-zero and planeX not parallel to it"))?,
+            "pipe" => UserFrame::pipe(Self::vec3(ctx, "pipeAxisPoint")?, Self::vec3(ctx, "pipeAxisDir")?)
+                .ok_or_else(|| InitError::param("pipeAxisDir", "must be non-zero"))?,
+            _ => UserFrame::Input,
+        })
     }
 }
 

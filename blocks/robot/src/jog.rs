@@ -22,6 +22,7 @@
 use crate::kin::{Frame, Kin};
 use crate::model::{zyx_of, Robot};
 use crate::solve::{self, Factor};
+use crate::userframe::UserFrame;
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector6};
 
 /// The frame `dX` is given in (`JOGmode`).
@@ -78,6 +79,8 @@ pub struct JogParams {
     pub dls_lambda: f64,
     /// ... ramped in as the smallest singular value falls below `dls_sigma`.
     pub dls_sigma: f64,
+    /// JOGmode 3: where `P` comes from (the input, or a built-in frame computed from the pose).
+    pub user_frame: UserFrame,
 }
 
 impl Default for JogParams {
@@ -93,6 +96,7 @@ impl Default for JogParams {
             factor_hysteresis: 0.2,
             dls_lambda: 0.0,
             dls_sigma: 0.05,
+            user_frame: UserFrame::Input,
         }
     }
 }
@@ -295,7 +299,8 @@ impl<const N: usize> JogCore<N> {
     fn task(&self, q: &SVector<f64, N>, dx: &Vector6<f64>, p: &Matrix6<f64>, t_out: &mut Frame) -> Task<N> {
         let mut j = SMatrix::<f64, 6, N>::zeros();
         *t_out = self.kin.fk_jac(q, &mut j);
-        let jc = self.controlled(&j, &t_out.r, p);
+        let pm = if self.params.mode == JogMode::User { self.params.user_frame.p(t_out, p) } else { *p };
+        let jc = self.controlled(&j, &t_out.r, &pm);
         let factor = Factor::new(&jc, self.params.ctrl_dofs.min(6), self.damping2(&jc));
         let raw = solve::particular(&jc, &factor, dx);
         let mut dq_p = raw;
@@ -339,7 +344,7 @@ impl<const N: usize> JogCore<N> {
         let mut ie = err::NONE;
         // Inputs.
         let mut p = Matrix6::<f64>::identity();
-        if self.params.mode == JogMode::User {
+        if self.params.mode == JogMode::User && self.params.user_frame == UserFrame::Input {
             if inp.p.len() == 36 && inp.p.iter().all(|v| v.is_finite()) {
                 p = Matrix6::from_column_slice(inp.p);
             } else {

@@ -6,6 +6,7 @@
 //! - [`kin`]: fixed-size forward kinematics and geometric Jacobian (`Kin<N>`, [`kin::AnyKin`]);
 //! - [`solve`]: allocation-free minimum-norm / damped solutions of `J dq = dx`;
 //! - [`jog`]: the coordinated-jogging algorithm, independent of the block API;
+//! - [`userframe`]: built-in user-defined jog frames (ROBIN 1 laser plane, ROBIN 2 pipe);
 //! - [`block`]: the `JOG` block, a thin wrapper of [`jog`];
 //! - [`critfcn`]: the `critFcn` block (joint-limit and cylinder-obstacle objective and gradient);
 //! - [`scene`]: what JOG and critFcn add to a log's 3-D scene.
@@ -19,6 +20,7 @@ pub mod kin;
 pub mod model;
 pub mod scene;
 pub mod solve;
+pub mod userframe;
 
 pub use block::Jog;
 pub use critfcn::CritFcn;

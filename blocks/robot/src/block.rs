@@ -6,7 +6,9 @@ use crate::jog::{AnyJog, JogInput, JogMode, JogParams};
 use crate::model::{self, Robot};
 use crate::userframe::UserFrame;
 use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx};
+use rexy_runtime::{
+    Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx,
+};
 
 pub(crate) mod port {
     // Inputs.
@@ -48,51 +50,222 @@ const INPUTS: &[PortSpec] = &[
 ];
 
 const OUTPUTS: &[PortSpec] = &[
-    PortSpec::vector("Q", "numOfJoints", "demanded joint positions (integrated dQ)").unit("rad | m"),
+    PortSpec::vector(
+        "Q",
+        "numOfJoints",
+        "demanded joint positions (integrated dQ)",
+    )
+    .unit("rad | m"),
     PortSpec::vector("dQ", "numOfJoints", "demanded joint velocities").unit("rad/s | m/s"),
-    PortSpec::vector("X", "6", "end-effector pose at Q: x, y, z, gamma, beta, alpha (R = Rz Ry Rx)").unit("m, rad"),
-    PortSpec::boolean("singularityStop", "true while the motion is stopped near a singularity (k_s < factor_min and not leaving)"),
-    PortSpec::vector("jointsLimitStop", "numOfJoints", "per joint: +1 blocked at qmax, -1 blocked at qmin, 0 free"),
-    PortSpec::real("factor_singularity", "k_s = min(1, min_i dqmax_i / |dq_i|) for the commanded motion (eq. 11)"),
+    PortSpec::vector(
+        "X",
+        "6",
+        "end-effector pose at Q: x, y, z, gamma, beta, alpha (R = Rz Ry Rx)",
+    )
+    .unit("m, rad"),
+    PortSpec::boolean(
+        "singularityStop",
+        "true while the motion is stopped near a singularity (k_s < factor_min and not leaving)",
+    ),
+    PortSpec::vector(
+        "jointsLimitStop",
+        "numOfJoints",
+        "per joint: +1 blocked at qmax, -1 blocked at qmin, 0 free",
+    ),
+    PortSpec::real(
+        "factor_singularity",
+        "k_s = min(1, min_i dqmax_i / |dq_i|) for the commanded motion (eq. 11)",
+    ),
     PortSpec::matrix("T_eb", "4x4", "end-effector pose T_e^b at Q"),
-    PortSpec::matrix("DHpar", "numOfJoints x 5", "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)"),
-    PortSpec::matrix("baseEndEffComp", "2 x 6", "rows base, endEff: x, y, z, gamma, beta, alpha"),
-    PortSpec::matrix("jointsLimits", "numOfJoints x 3", "qmin, qmax, dqmax per joint (+-inf without a limits file)"),
-    PortSpec::int("iE", "error code: 0 none, 1 dX, 2 Q_init, 3 P, 4 critFcn input not finite, 5 numerical failure"),
-    PortSpec::int("iStatus", "0 ok, 1 velocity-limited, 2 singularity approached, 3 singularity stop, 4 leaving a singularity, 5 joint-limit stop, 6 joint lands on its limit, 7 disabled/reset, 8 input fault"),
-    PortSpec::int("iJoint", "1-based joint that limits or stops the motion (0 none)"),
-    PortSpec::real("factor", "overall factor applied to dX this sample (0 when stopped)"),
-    PortSpec::real("manipulability", "sqrt(det(J J^T)) of the controlled Jacobian"),
+    PortSpec::matrix(
+        "DHpar",
+        "numOfJoints x 5",
+        "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)",
+    ),
+    PortSpec::matrix(
+        "baseEndEffComp",
+        "2 x 6",
+        "rows base, endEff: x, y, z, gamma, beta, alpha",
+    ),
+    PortSpec::matrix(
+        "jointsLimits",
+        "numOfJoints x 3",
+        "qmin, qmax, dqmax per joint (+-inf without a limits file)",
+    ),
+    PortSpec::int(
+        "iE",
+        "error code: 0 none, 1 dX, 2 Q_init, 3 P, 4 critFcn input not finite, 5 numerical failure",
+    ),
+    PortSpec::int(
+        "iStatus",
+        "0 ok, 1 velocity-limited, 2 singularity approached, 3 singularity stop, 4 leaving a singularity, 5 joint-limit stop, 6 joint lands on its limit, 7 disabled/reset, 8 input fault",
+    ),
+    PortSpec::int(
+        "iJoint",
+        "1-based joint that limits or stops the motion (0 none)",
+    ),
+    PortSpec::real(
+        "factor",
+        "overall factor applied to dX this sample (0 when stopped)",
+    ),
+    PortSpec::real(
+        "manipulability",
+        "sqrt(det(J J^T)) of the controlled Jacobian",
+    ),
 ];
 
 const PARAMS: &[ParamSpec] = &[
-    ParamSpec::new("numOfJoints", K::Int, D::Required, "number of robot joints (1..9)").min(1.0).max(9.0),
-    ParamSpec::new("DHpar_CSVfile", K::File, D::Required, "DH table (CSV: d, a, alpha, [theta, type, joint])"),
-    ParamSpec::new("baseEndEffComp_CSVfile", K::File, D::Optional, "base and end-effector compensation (CSV: frame, x, y, z, gamma, beta, alpha)"),
-    ParamSpec::new("jointsLimit", K::File, D::Optional, "joint limits (CSV: joint, qmin, qmax, [dqmax])"),
-    ParamSpec::new("numOfCtrDoFs", K::Int, D::Int(6), "number of controlled end-effector DoFs (rows of J_f^f), at most numOfJoints").min(1.0).max(6.0),
-    ParamSpec::new("JOGmode", K::Int, D::Int(0), "0 world, 1 tool, 2 world translation + tool orientation, 3 user-defined (input P)").min(0.0).max(3.0),
-    ParamSpec::new("dQ_max", K::Real, D::Real(1.0), "joint velocity limit where the limits file gives no dqmax").unit("rad/s | m/s").min(1e-12),
-    ParamSpec::new("factor_min", K::Real, D::Real(0.1), "k_min: stop when k_s falls below it (singularity)").min(0.0).max(1.0),
-    ParamSpec::new("checkJointsLimit", K::Bool, D::Bool(true), "enable joint position limit checking"),
-    ParamSpec::new("checkSingularity", K::Bool, D::Bool(true), "enable the singularity stop"),
-    ParamSpec::new("optimize", K::Bool, D::Bool(false), "add the null-space gradient term of critFcn_dW_dQ (eq. 8)"),
-    ParamSpec::new("factor_hysteresis", K::Real, D::Real(0.2), "a singularity stop stays latched until k_s >= factor_min (1 + factor_hysteresis)").min(0.0).max(100.0),
-    ParamSpec::new("dls_lambda", K::Real, D::Real(0.0), "damped least squares: maximal damping (0 = exact pseudo-inverse)").min(0.0),
-    ParamSpec::new("dls_sigma", K::Real, D::Real(0.05), "damping ramps in as sigma_min of the controlled Jacobian falls below this").min(1e-12),
-    ParamSpec::new("userFrame", K::Choice(&["P", "laserPlane", "pipe"]), D::Str("P"), "JOGmode 3: P from the input, or computed each sample: laser spot on a plane (ROBIN 1), pipe cylindrical coordinates (ROBIN 2)"),
-    ParamSpec::new("planeOrigin", K::RealVec, D::RealVec(&[0.0, 0.0, 0.0]), "laserPlane: a point O_r of the plane (base frame)").unit("m"),
-    ParamSpec::new("planeNormal", K::RealVec, D::RealVec(&[0.0, 0.0, 1.0]), "laserPlane: the plane's normal z_r"),
-    ParamSpec::new("planeX", K::RealVec, D::RealVec(&[1.0, 0.0, 0.0]), "laserPlane: the plane's x axis x_r (dX[0], dX[1] jog the spot along x_r, z_r x x_r)"),
-    ParamSpec::new("pipeAxisPoint", K::RealVec, D::RealVec(&[0.0, 0.0, 0.0]), "pipe: a point on the pipe axis (base frame)").unit("m"),
-    ParamSpec::new("pipeAxisDir", K::RealVec, D::RealVec(&[0.0, 0.0, 1.0]), "pipe: the pipe axis direction (dX: along, around, away from the axis; heading rate)"),
+    ParamSpec::new(
+        "numOfJoints",
+        K::Int,
+        D::Required,
+        "number of robot joints (1..9)",
+    )
+    .min(1.0)
+    .max(9.0),
+    ParamSpec::new(
+        "DHpar_CSVfile",
+        K::File,
+        D::Required,
+        "DH table (CSV: d, a, alpha, [theta, type, joint])",
+    ),
+    ParamSpec::new(
+        "baseEndEffComp_CSVfile",
+        K::File,
+        D::Optional,
+        "base and end-effector compensation (CSV: frame, x, y, z, gamma, beta, alpha)",
+    ),
+    ParamSpec::new(
+        "jointsLimit",
+        K::File,
+        D::Optional,
+        "joint limits (CSV: joint, qmin, qmax, [dqmax])",
+    ),
+    ParamSpec::new(
+        "numOfCtrDoFs",
+        K::Int,
+        D::Int(6),
+        "number of controlled end-effector DoFs (rows of J_f^f), at most numOfJoints",
+    )
+    .min(1.0)
+    .max(6.0),
+    ParamSpec::new(
+        "JOGmode",
+        K::Int,
+        D::Int(0),
+        "0 world, 1 tool, 2 world translation + tool orientation, 3 user-defined (input P)",
+    )
+    .min(0.0)
+    .max(3.0),
+    ParamSpec::new(
+        "dQ_max",
+        K::Real,
+        D::Real(1.0),
+        "joint velocity limit where the limits file gives no dqmax (> 0)",
+    )
+    .unit("rad/s | m/s")
+    .min(0.0),
+    ParamSpec::new(
+        "factor_min",
+        K::Real,
+        D::Real(0.1),
+        "k_min: stop when k_s falls below it (singularity)",
+    )
+    .min(0.0)
+    .max(1.0),
+    ParamSpec::new(
+        "checkJointsLimit",
+        K::Bool,
+        D::Bool(true),
+        "enable joint position limit checking",
+    ),
+    ParamSpec::new(
+        "checkSingularity",
+        K::Bool,
+        D::Bool(true),
+        "enable the singularity stop",
+    ),
+    ParamSpec::new(
+        "optimize",
+        K::Bool,
+        D::Bool(false),
+        "add the null-space gradient term of critFcn_dW_dQ (eq. 8)",
+    ),
+    ParamSpec::new(
+        "factor_hysteresis",
+        K::Real,
+        D::Real(0.2),
+        "a singularity stop stays latched until k_s >= factor_min (1 + factor_hysteresis)",
+    )
+    .min(0.0)
+    .max(100.0),
+    ParamSpec::new(
+        "dls_lambda",
+        K::Real,
+        D::Real(0.0),
+        "damped least squares: maximal damping (0 = exact pseudo-inverse)",
+    )
+    .min(0.0),
+    ParamSpec::new(
+        "dls_sigma",
+        K::Real,
+        D::Real(0.05),
+        "damping ramps in as sigma_min of the controlled Jacobian falls below this",
+    )
+    .min(0.0),
+    ParamSpec::new(
+        "userFrame",
+        K::Choice(&["P", "laserPlane", "pipe"]),
+        D::Str("P"),
+        "JOGmode 3: P from the input, or computed each sample: laser spot on a plane (ROBIN 1), pipe cylindrical coordinates (ROBIN 2)",
+    ),
+    ParamSpec::new(
+        "planeOrigin",
+        K::RealVec,
+        D::RealVec(&[0.0, 0.0, 0.0]),
+        "laserPlane: a point O_r of the plane (base frame)",
+    )
+    .unit("m"),
+    ParamSpec::new(
+        "planeNormal",
+        K::RealVec,
+        D::RealVec(&[0.0, 0.0, 1.0]),
+        "laserPlane: the plane's normal z_r",
+    ),
+    ParamSpec::new(
+        "planeX",
+        K::RealVec,
+        D::RealVec(&[1.0, 0.0, 0.0]),
+        "laserPlane: the plane's x axis x_r (dX[0], dX[1] jog the spot along x_r, z_r x x_r)",
+    ),
+    ParamSpec::new(
+        "pipeAxisPoint",
+        K::RealVec,
+        D::RealVec(&[0.0, 0.0, 0.0]),
+        "pipe: a point on the pipe axis (base frame)",
+    )
+    .unit("m"),
+    ParamSpec::new(
+        "pipeAxisDir",
+        K::RealVec,
+        D::RealVec(&[0.0, 0.0, 1.0]),
+        "pipe: the pipe axis direction (dX: along, around, away from the axis; heading rate)",
+    ),
 ];
 
 static SPEC: BlockSpec = BlockSpec {
     name: "JOG",
     summary: "Coordinated jogging of a general serial robot (DH) in world, tool or user frames.",
-    doc: "See docs/jog.md. dQ = k (J+ dX + (I - J+ J) dW/dQ), k = min(1, dQ_max / max|dq_i|); \
-stop below factor_min unless leaving; joints never pass their limits; Q integrated at the task period.",
+    doc: "The paper's JOG block (full reference: docs/jog.md). Each sample: integrate \
+`Q += dQ_prev Ts` (Q_init on the first step and while RESET); at Q compute T_e^b and J_e^b, the \
+controlled Jacobian J (first numOfCtrDoFs rows of P^-1 J_e^b for JOGmode 0 world, 1 tool, \
+2 world-tool, 3 user), `dq = J+ dX + (I - J+ J) dW/dQ` (eq. 8, null-space term when optimize), \
+the factor `k = min(1, min_i dqmax_i / |dq_i|)` (eq. 11) and `dQ = k dq`, so the end effector \
+keeps the direction of dX. Below factor_min the motion stops (singularityStop) unless the factor \
+predicted one sample ahead grows (leaving); the stop reopens above factor_min (1 + \
+factor_hysteresis). A joint that would pass its limit within the sample is slowed to land on \
+it and then stopped (jointsLimitStop) until the command moves it back. A non-finite input \
+stops the motion, sets iE and keeps the last good Q; no output is ever NaN.",
     inputs: INPUTS,
     outputs: OUTPUTS,
     params: PARAMS,
@@ -101,8 +274,13 @@ stop below factor_min unless leaving; joints never pass their limits; Q integrat
 /// Loads the robot that a JOG or critFcn block's parameters name.
 pub(crate) fn load_robot(ctx: &mut InitCtx<'_>) -> Result<Robot, InitError> {
     let n = ctx.int("numOfJoints");
-    let n = usize::try_from(n).ok().filter(|n| (1..=model::MAX_JOINTS).contains(n)).ok_or_else(|| InitError::param("numOfJoints", "must be 1..9"))?;
-    let file = ctx.read_file("DHpar_CSVfile")?.ok_or_else(|| InitError::param("DHpar_CSVfile", "a DH table file is required"))?;
+    let n = usize::try_from(n)
+        .ok()
+        .filter(|n| (1..=model::MAX_JOINTS).contains(n))
+        .ok_or_else(|| InitError::param("numOfJoints", "must be 1..9"))?;
+    let file = ctx
+        .read_file("DHpar_CSVfile")?
+        .ok_or_else(|| InitError::param("DHpar_CSVfile", "a DH table file is required"))?;
     let dh = model::parse_dh(&file.path, &text(&file)?, Some(n))?;
     let comp = match ctx.read_file("baseEndEffComp_CSVfile")? {
         Some(f) => model::parse_comp(&f.path, &text(&f)?)?,
@@ -116,7 +294,12 @@ pub(crate) fn load_robot(ctx: &mut InitCtx<'_>) -> Result<Robot, InitError> {
 }
 
 fn text(f: &rexy_runtime::block::LoadedFile) -> Result<String, InitError> {
-    String::from_utf8(f.contents.clone()).map_err(|e| InitError::File { path: f.path.clone(), line: 0, col: 0, msg: format!("not UTF-8 text: {e}") })
+    String::from_utf8(f.contents.clone()).map_err(|e| InitError::File {
+        path: f.path.clone(),
+        line: 0,
+        col: 0,
+        msg: format!("not UTF-8 text: {e}"),
+    })
 }
 
 /// Static tables (DH, compensation, limits) as row-major rows.
@@ -124,7 +307,19 @@ pub(crate) fn tables(robot: &Robot, dq_max: f64) -> (Vec<[f64; 5]>, [[f64; 6]; 2
     let dh = robot
         .dh
         .iter()
-        .map(|r| [r.d, r.a, r.alpha, r.theta, if r.kind == model::JointType::Prismatic { 1.0 } else { 0.0 }])
+        .map(|r| {
+            [
+                r.d,
+                r.a,
+                r.alpha,
+                r.theta,
+                if r.kind == model::JointType::Prismatic {
+                    1.0
+                } else {
+                    0.0
+                },
+            ]
+        })
         .collect();
     let pose = |p: &model::Pose| [p.xyz[0], p.xyz[1], p.xyz[2], p.zyx[0], p.zyx[1], p.zyx[2]];
     let comp = [pose(&robot.comp.base), pose(&robot.comp.end_eff)];
@@ -165,14 +360,24 @@ impl Jog {
     /// The parameters as the core wants them.
     fn params(ctx: &InitCtx<'_>, n: usize) -> Result<JogParams, InitError> {
         let m = ctx.int("numOfCtrDoFs");
-        let m = usize::try_from(m).ok().filter(|m| (1..=6).contains(m)).ok_or_else(|| InitError::param("numOfCtrDoFs", "must be 1..6"))?;
+        let m = usize::try_from(m)
+            .ok()
+            .filter(|m| (1..=6).contains(m))
+            .ok_or_else(|| InitError::param("numOfCtrDoFs", "must be 1..6"))?;
         if m > n {
             return Err(InitError::param(
                 "numOfCtrDoFs",
-                format!("{m} controlled DoFs need at least {m} joints, but numOfJoints is {n}: lower numOfCtrDoFs"),
+                format!(
+                    "{m} controlled DoFs need at least {m} joints, but numOfJoints is {n}: lower numOfCtrDoFs"
+                ),
             ));
         }
-        let mode = JogMode::from_index(ctx.int("JOGmode")).ok_or_else(|| InitError::param("JOGmode", "must be 0 (world), 1 (tool), 2 (world-tool) or 3 (user)"))?;
+        let mode = JogMode::from_index(ctx.int("JOGmode")).ok_or_else(|| {
+            InitError::param(
+                "JOGmode",
+                "must be 0 (world), 1 (tool), 2 (world-tool) or 3 (user)",
+            )
+        })?;
         let p = JogParams {
             ctrl_dofs: m,
             mode,
@@ -186,7 +391,19 @@ impl Jog {
             dls_sigma: ctx.real("dls_sigma"),
             user_frame: Self::user_frame(ctx)?,
         };
-        for (name, v) in [("dQ_max", p.dq_max), ("factor_min", p.factor_min), ("factor_hysteresis", p.factor_hysteresis), ("dls_lambda", p.dls_lambda), ("dls_sigma", p.dls_sigma)] {
+        if p.user_frame != UserFrame::Input && p.mode != JogMode::User {
+            return Err(InitError::param(
+                "userFrame",
+                "a built-in user frame needs JOGmode = 3 (user-defined)",
+            ));
+        }
+        for (name, v) in [
+            ("dQ_max", p.dq_max),
+            ("factor_min", p.factor_min),
+            ("factor_hysteresis", p.factor_hysteresis),
+            ("dls_lambda", p.dls_lambda),
+            ("dls_sigma", p.dls_sigma),
+        ] {
             if !v.is_finite() {
                 return Err(InitError::param(name, "must be a finite number"));
             }
@@ -203,15 +420,30 @@ impl Jog {
         let v = ctx.real_vec(name);
         match v {
             [a, b, c] if v.iter().all(|x| x.is_finite()) => Ok([*a, *b, *c]),
-            _ => Err(InitError::param(name, format!("needs 3 finite numbers, got {v:?}"))),
+            _ => Err(InitError::param(
+                name,
+                format!("needs 3 finite numbers, got {v:?}"),
+            )),
         }
     }
     fn user_frame(ctx: &InitCtx<'_>) -> Result<UserFrame, InitError> {
         Ok(match ctx.string("userFrame") {
-            "laserPlane" => UserFrame::laser_plane(Self::vec3(ctx, "planeOrigin")?, Self::vec3(ctx, "planeNormal")?, Self::vec3(ctx, "planeX")?)
-                .ok_or_else(|| InitError::param("planeX", "planeNormal must be non-zero and planeX not parallel to it"))?,
-            "pipe" => UserFrame::pipe(Self::vec3(ctx, "pipeAxisPoint")?, Self::vec3(ctx, "pipeAxisDir")?)
-                .ok_or_else(|| InitError::param("pipeAxisDir", "must be non-zero"))?,
+            "laserPlane" => UserFrame::laser_plane(
+                Self::vec3(ctx, "planeOrigin")?,
+                Self::vec3(ctx, "planeNormal")?,
+                Self::vec3(ctx, "planeX")?,
+            )
+            .ok_or_else(|| {
+                InitError::param(
+                    "planeX",
+                    "planeNormal must be non-zero and planeX not parallel to it",
+                )
+            })?,
+            "pipe" => UserFrame::pipe(
+                Self::vec3(ctx, "pipeAxisPoint")?,
+                Self::vec3(ctx, "pipeAxisDir")?,
+            )
+            .ok_or_else(|| InitError::param("pipeAxisDir", "must be non-zero"))?,
             _ => UserFrame::Input,
         })
     }
@@ -226,7 +458,8 @@ impl Block for Jog {
         let robot = load_robot(ctx)?;
         let n = robot.joints();
         let params = Self::params(ctx, n)?;
-        let core = AnyJog::new(&robot, params).ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
+        let core = AnyJog::new(&robot, params)
+            .ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
         let (dh, comp, limits) = tables(&robot, params.dq_max);
         ctx.set_input_type("Q_init", SignalType::Vector(n));
         ctx.set_input_type("dX", SignalType::Vector(6));
@@ -240,7 +473,13 @@ impl Block for Jog {
         ctx.set_output_type("DHpar", SignalType::Matrix(n, 5));
         ctx.set_output_type("baseEndEffComp", SignalType::Matrix(2, 6));
         ctx.set_output_type("jointsLimits", SignalType::Matrix(n, 3));
-        Ok(Jog { core, dh, comp, limits, tables_written: false })
+        Ok(Jog {
+            core,
+            dh,
+            comp,
+            limits,
+            tables_written: false,
+        })
     }
 
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {

@@ -5,7 +5,7 @@
 //! [`Kin<N>`] is const-generic in the joint count; [`AnyKin`] is the enum over the supported
 //! counts 1..=9 that load-time code builds from a [`Robot`]. Nothing here allocates.
 
-use crate::model::{JointType, Robot, MAX_JOINTS};
+use crate::model::{JointType, MAX_JOINTS, Robot};
 use nalgebra::{Matrix3, Matrix4, SMatrix, SVector, Vector3};
 
 /// A rigid transform as rotation and translation (cheaper to compose than a 4x4 matrix).
@@ -17,12 +17,18 @@ pub struct Frame {
 
 impl Frame {
     pub fn identity() -> Self {
-        Frame { r: Matrix3::identity(), p: Vector3::zeros() }
+        Frame {
+            r: Matrix3::identity(),
+            p: Vector3::zeros(),
+        }
     }
     /// `self · other`.
     #[inline]
     pub fn mul(&self, other: &Frame) -> Frame {
-        Frame { r: self.r * other.r, p: self.p + self.r * other.p }
+        Frame {
+            r: self.r * other.r,
+            p: self.p + self.r * other.p,
+        }
     }
     pub fn to_matrix(&self) -> Matrix4<f64> {
         let mut m = Matrix4::identity();
@@ -58,8 +64,14 @@ impl<const N: usize> Kin<N> {
             prismatic: [false; N],
             cos_alpha: [0.0; N],
             sin_alpha: [0.0; N],
-            base: Frame { r: robot.comp.base.rotation(), p: robot.comp.base.translation() },
-            end_eff: Frame { r: robot.comp.end_eff.rotation(), p: robot.comp.end_eff.translation() },
+            base: Frame {
+                r: robot.comp.base.rotation(),
+                p: robot.comp.base.translation(),
+            },
+            end_eff: Frame {
+                r: robot.comp.end_eff.rotation(),
+                p: robot.comp.end_eff.translation(),
+            },
         };
         for (i, row) in robot.dh.iter().enumerate() {
             k.d[i] = row.d;
@@ -75,7 +87,11 @@ impl<const N: usize> Kin<N> {
     /// `T_i^{i-1}` of joint `i` (0-based) at joint position `qi` (eq. 2).
     #[inline]
     pub fn link(&self, i: usize, qi: f64) -> Frame {
-        let (th, d) = if self.prismatic[i] { (self.theta[i], self.d[i] + qi) } else { (self.theta[i] + qi, self.d[i]) };
+        let (th, d) = if self.prismatic[i] {
+            (self.theta[i], self.d[i] + qi)
+        } else {
+            (self.theta[i] + qi, self.d[i])
+        };
         let (st, ct) = th.sin_cos();
         let (ca, sa) = (self.cos_alpha[i], self.sin_alpha[i]);
         Frame {
@@ -105,7 +121,11 @@ impl<const N: usize> Kin<N> {
         }
         let t_eb = f.mul(&self.end_eff);
         for i in 0..N {
-            let (v, w) = if self.prismatic[i] { (z[i], Vector3::zeros()) } else { (z[i].cross(&(t_eb.p - o[i])), z[i]) };
+            let (v, w) = if self.prismatic[i] {
+                (z[i], Vector3::zeros())
+            } else {
+                (z[i].cross(&(t_eb.p - o[i])), z[i])
+            };
             let mut c = jac.column_mut(i);
             c[0] = v[0];
             c[1] = v[1];
@@ -155,15 +175,42 @@ pub enum AnyKin {
 macro_rules! with_kin {
     ($any:expr, $k:ident, $n:ident => $body:expr) => {
         match $any {
-            $crate::kin::AnyKin::K1($k) => { const $n: usize = 1; $body }
-            $crate::kin::AnyKin::K2($k) => { const $n: usize = 2; $body }
-            $crate::kin::AnyKin::K3($k) => { const $n: usize = 3; $body }
-            $crate::kin::AnyKin::K4($k) => { const $n: usize = 4; $body }
-            $crate::kin::AnyKin::K5($k) => { const $n: usize = 5; $body }
-            $crate::kin::AnyKin::K6($k) => { const $n: usize = 6; $body }
-            $crate::kin::AnyKin::K7($k) => { const $n: usize = 7; $body }
-            $crate::kin::AnyKin::K8($k) => { const $n: usize = 8; $body }
-            $crate::kin::AnyKin::K9($k) => { const $n: usize = 9; $body }
+            $crate::kin::AnyKin::K1($k) => {
+                const $n: usize = 1;
+                $body
+            }
+            $crate::kin::AnyKin::K2($k) => {
+                const $n: usize = 2;
+                $body
+            }
+            $crate::kin::AnyKin::K3($k) => {
+                const $n: usize = 3;
+                $body
+            }
+            $crate::kin::AnyKin::K4($k) => {
+                const $n: usize = 4;
+                $body
+            }
+            $crate::kin::AnyKin::K5($k) => {
+                const $n: usize = 5;
+                $body
+            }
+            $crate::kin::AnyKin::K6($k) => {
+                const $n: usize = 6;
+                $body
+            }
+            $crate::kin::AnyKin::K7($k) => {
+                const $n: usize = 7;
+                $body
+            }
+            $crate::kin::AnyKin::K8($k) => {
+                const $n: usize = 8;
+                $body
+            }
+            $crate::kin::AnyKin::K9($k) => {
+                const $n: usize = 9;
+                $body
+            }
         }
     };
 }

@@ -27,7 +27,11 @@ pub enum UserFrame {
     /// The `P` input.
     Input,
     /// ROBIN 1: laser spot on the plane with origin `o`, unit normal `z` and unit in-plane `x`.
-    LaserPlane { o: Vector3<f64>, x: Vector3<f64>, z: Vector3<f64> },
+    LaserPlane {
+        o: Vector3<f64>,
+        x: Vector3<f64>,
+        z: Vector3<f64>,
+    },
     /// ROBIN 2: cylindrical coordinates about the axis through `c` along unit `a`.
     Pipe { c: Vector3<f64>, a: Vector3<f64> },
 }
@@ -39,11 +43,18 @@ impl UserFrame {
         let z = Vector3::from(normal).try_normalize(1e-12)?;
         let x = Vector3::from(x);
         let x = (x - z * z.dot(&x)).try_normalize(1e-12)?;
-        Some(UserFrame::LaserPlane { o: Vector3::from(o), x, z })
+        Some(UserFrame::LaserPlane {
+            o: Vector3::from(o),
+            x,
+            z,
+        })
     }
     /// A pipe from a point on its axis and the axis direction. `None` if degenerate.
     pub fn pipe(c: [f64; 3], a: [f64; 3]) -> Option<UserFrame> {
-        Some(UserFrame::Pipe { c: Vector3::from(c), a: Vector3::from(a).try_normalize(1e-12)? })
+        Some(UserFrame::Pipe {
+            c: Vector3::from(c),
+            a: Vector3::from(a).try_normalize(1e-12)?,
+        })
     }
 
     /// `P_user` at pose `t_eb`; `input` for [`UserFrame::Input`]. Degenerate poses (tool
@@ -72,19 +83,28 @@ pub fn laser_spot(t_eb: &Frame, o: &Vector3<f64>, z: &Vector3<f64>) -> Option<(V
     Some((t_eb.p + ze * k, k))
 }
 
-fn laser_plane_p(t_eb: &Frame, o: &Vector3<f64>, x: &Vector3<f64>, z: &Vector3<f64>) -> Matrix6<f64> {
+fn laser_plane_p(
+    t_eb: &Frame,
+    o: &Vector3<f64>,
+    x: &Vector3<f64>,
+    z: &Vector3<f64>,
+) -> Matrix6<f64> {
     let mut p = Matrix6::zeros();
     let ze = t_eb.r.column(2).into_owned();
     let den = z.dot(&ze);
-    let Some((_, k)) = laser_spot(t_eb, o, z) else { return p };
+    let Some((_, k)) = laser_spot(t_eb, o, z) else {
+        return p;
+    };
     let s = skew(&ze);
     let zr_t: RowVector3<f64> = z.transpose();
     let m_lin = zr_t * (-den / (den * den));
     let m_rot = zr_t * s * (z.dot(&(o - t_eb.p)) / (den * den));
     // N = z_e M + [I | -K S(z_e)]  (3 x 6)
     let mut n = nalgebra::SMatrix::<f64, 3, 6>::zeros();
-    n.fixed_view_mut::<3, 3>(0, 0).copy_from(&(ze * m_lin + Matrix3::identity()));
-    n.fixed_view_mut::<3, 3>(0, 3).copy_from(&(ze * m_rot - s * k));
+    n.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(ze * m_lin + Matrix3::identity()));
+    n.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(ze * m_rot - s * k));
     let y = z.cross(x);
     let rt = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
     p.fixed_view_mut::<3, 6>(0, 0).copy_from(&(rt * n));
@@ -95,7 +115,9 @@ fn pipe_p(t_eb: &Frame, c: &Vector3<f64>, a: &Vector3<f64>) -> Matrix6<f64> {
     let mut p = Matrix6::zeros();
     let r = t_eb.p - c;
     let rho = r - a * a.dot(&r);
-    let Some(er) = rho.try_normalize(1e-12) else { return p };
+    let Some(er) = rho.try_normalize(1e-12) else {
+        return p;
+    };
     let et = a.cross(&er);
     for k in 0..3 {
         p[(0, k)] = a[k];

@@ -8,11 +8,25 @@ use rexy_robot::model::{self, Compensation, DhRow, JointType, Pose, Robot};
 use std::path::Path;
 
 fn shipped(name: &str) -> Robot {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../diagrams/robots").join(name);
-    model::load(&dir.join("dh.csv"), Some(&dir.join("comp.csv")), Some(&dir.join("limits.csv"))).unwrap()
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../diagrams/robots")
+        .join(name);
+    model::load(
+        &dir.join("dh.csv"),
+        Some(&dir.join("comp.csv")),
+        Some(&dir.join("limits.csv")),
+    )
+    .unwrap()
 }
 
-pub const ROBOTS: &[&str] = &["industrial6", "iiwa7", "robin1", "robin2", "gantry6p", "snake9"];
+pub const ROBOTS: &[&str] = &[
+    "industrial6",
+    "iiwa7",
+    "robin1",
+    "robin2",
+    "gantry6p",
+    "snake9",
+];
 
 /// Finite-difference Jacobian (central, step h) of `T_e^b` with respect to `q`.
 fn fd_jacobian(kin: &AnyKin, q: &[f64], h: f64) -> Vec<[f64; 6]> {
@@ -31,7 +45,14 @@ fn fd_jacobian(kin: &AnyKin, q: &[f64], h: f64) -> Vec<[f64; 6]> {
             let v = (tp.p - tm.p) / (2.0 * h);
             let dr: Matrix3<f64> = (tp.r - tm.r) / (2.0 * h);
             let w = dr * fk(q).r.transpose(); // skew(omega)
-            [v[0], v[1], v[2], 0.5 * (w[(2, 1)] - w[(1, 2)]), 0.5 * (w[(0, 2)] - w[(2, 0)]), 0.5 * (w[(1, 0)] - w[(0, 1)])]
+            [
+                v[0],
+                v[1],
+                v[2],
+                0.5 * (w[(2, 1)] - w[(1, 2)]),
+                0.5 * (w[(0, 2)] - w[(2, 0)]),
+                0.5 * (w[(1, 0)] - w[(0, 1)]),
+            ]
         })
         .collect()
 }
@@ -40,7 +61,9 @@ fn fd_jacobian(kin: &AnyKin, q: &[f64], h: f64) -> Vec<[f64; 6]> {
 fn jacobian_matches_finite_differences_on_every_shipped_robot() {
     let mut seed = 12345u64;
     let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     };
     for name in ROBOTS {
@@ -55,7 +78,10 @@ fn jacobian_matches_finite_differences_on_every_shipped_robot() {
             for c in 0..n {
                 for r in 0..6 {
                     let (a, b) = (jac[c * 6 + r], fd[c][r]);
-                    assert!((a - b).abs() < 1e-7, "{name}: J[{r}][{c}] = {a}, finite differences {b}");
+                    assert!(
+                        (a - b).abs() < 1e-7,
+                        "{name}: J[{r}][{c}] = {a}, finite differences {b}"
+                    );
                 }
             }
         }
@@ -64,7 +90,14 @@ fn jacobian_matches_finite_differences_on_every_shipped_robot() {
 
 #[test]
 fn shipped_robots_have_the_documented_joint_types() {
-    assert_eq!(shipped("gantry6p").dh.iter().filter(|r| r.kind == JointType::Prismatic).count(), 3);
+    assert_eq!(
+        shipped("gantry6p")
+            .dh
+            .iter()
+            .filter(|r| r.kind == JointType::Prismatic)
+            .count(),
+        3
+    );
     assert_eq!(shipped("snake9").joints(), 9);
     assert_eq!(shipped("iiwa7").joints(), 7);
     assert_eq!(shipped("robin1").joints(), 6);
@@ -72,14 +105,24 @@ fn shipped_robots_have_the_documented_joint_types() {
 }
 
 fn row(d: f64, a: f64, alpha: f64, kind: JointType) -> DhRow {
-    DhRow { d, a, alpha, theta: 0.0, kind, label: String::new() }
+    DhRow {
+        d,
+        a,
+        alpha,
+        theta: 0.0,
+        kind,
+        label: String::new(),
+    }
 }
 
 #[test]
 fn planar_two_link_closed_form() {
     let (l1, l2) = (0.7, 0.4);
     let robot = Robot {
-        dh: vec![row(0.0, l1, 0.0, JointType::Revolute), row(0.0, l2, 0.0, JointType::Revolute)],
+        dh: vec![
+            row(0.0, l1, 0.0, JointType::Revolute),
+            row(0.0, l2, 0.0, JointType::Revolute),
+        ],
         comp: Compensation::default(),
         limits: None,
     };
@@ -91,12 +134,18 @@ fn planar_two_link_closed_form() {
     let y = l1 * q1.sin() + l2 * (q1 + q2).sin();
     assert!((t.p - Vector3::new(x, y, 0.0)).norm() < 1e-14);
     let expect = SMatrix::<f64, 6, 2>::from_row_slice(&[
-        -y, -l2 * (q1 + q2).sin(),
-        x, l2 * (q1 + q2).cos(),
-        0.0, 0.0,
-        0.0, 0.0,
-        0.0, 0.0,
-        1.0, 1.0,
+        -y,
+        -l2 * (q1 + q2).sin(),
+        x,
+        l2 * (q1 + q2).cos(),
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+        1.0,
     ]);
     assert!((j - expect).norm() < 1e-14);
 }
@@ -104,10 +153,21 @@ fn planar_two_link_closed_form() {
 #[test]
 fn prismatic_joint_moves_along_its_axis_and_compensation_applies() {
     let robot = Robot {
-        dh: vec![row(0.5, 0.0, std::f64::consts::FRAC_PI_2, JointType::Prismatic)],
+        dh: vec![row(
+            0.5,
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            JointType::Prismatic,
+        )],
         comp: Compensation {
-            base: Pose { xyz: [1.0, 2.0, 3.0], zyx: [std::f64::consts::FRAC_PI_2, 0.0, 0.0] },
-            end_eff: Pose { xyz: [0.0, 0.0, 0.1], zyx: [0.0, 0.0, 0.0] },
+            base: Pose {
+                xyz: [1.0, 2.0, 3.0],
+                zyx: [std::f64::consts::FRAC_PI_2, 0.0, 0.0],
+            },
+            end_eff: Pose {
+                xyz: [0.0, 0.0, 0.1],
+                zyx: [0.0, 0.0, 0.0],
+            },
         },
         limits: None,
     };
@@ -116,6 +176,10 @@ fn prismatic_joint_moves_along_its_axis_and_compensation_applies() {
     let t: Frame = kin.fk_jac(&SVector::from([0.25]), &mut j);
     // Base z is world z; the joint slides 0.75 m up; the tool offset is along the rotated z
     // (after Rx(pi/2): -y of frame 0, which is +x in the world after Rz(pi/2)).
-    assert!((t.p - Vector3::new(1.1, 2.0, 3.75)).norm() < 1e-12, "{}", t.p);
+    assert!(
+        (t.p - Vector3::new(1.1, 2.0, 3.75)).norm() < 1e-12,
+        "{}",
+        t.p
+    );
     assert!((j.column(0) - SVector::<f64, 6>::from([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])).norm() < 1e-14);
 }

@@ -27,19 +27,58 @@ struct Case {
 }
 
 fn joint() -> impl Strategy<Value = (DhRow, Limit, f64)> {
-    let alpha = prop_oneof![Just(std::f64::consts::FRAC_PI_2), Just(-std::f64::consts::FRAC_PI_2), Just(0.0), -3.0..3.0f64];
-    (-0.3..0.3f64, 0.0..0.4f64, alpha, -3.0..3.0f64, prop::bool::weighted(0.2), 0.1..1.0f64, 0.1..1.0f64, prop::option::of(0.2..2.0f64), 0.0..1.0f64)
+    let alpha = prop_oneof![
+        Just(std::f64::consts::FRAC_PI_2),
+        Just(-std::f64::consts::FRAC_PI_2),
+        Just(0.0),
+        -3.0..3.0f64
+    ];
+    (
+        -0.3..0.3f64,
+        0.0..0.4f64,
+        alpha,
+        -3.0..3.0f64,
+        prop::bool::weighted(0.2),
+        0.1..1.0f64,
+        0.1..1.0f64,
+        prop::option::of(0.2..2.0f64),
+        0.0..1.0f64,
+    )
         .prop_map(|(d, a, alpha, theta, prismatic, lo, hi, dqmax, t)| {
-            let kind = if prismatic { JointType::Prismatic } else { JointType::Revolute };
+            let kind = if prismatic {
+                JointType::Prismatic
+            } else {
+                JointType::Revolute
+            };
             let scale = if prismatic { 0.5 } else { 2.5 };
             let (qmin, qmax) = (-lo * scale, hi * scale);
             let q0 = qmin + t * (qmax - qmin);
-            (DhRow { d, a, alpha, theta, kind, label: String::new() }, Limit { label: String::new(), qmin, qmax, dqmax }, q0)
+            (
+                DhRow {
+                    d,
+                    a,
+                    alpha,
+                    theta,
+                    kind,
+                    label: String::new(),
+                },
+                Limit {
+                    label: String::new(),
+                    qmin,
+                    qmax,
+                    dqmax,
+                },
+                q0,
+            )
         })
 }
 
 fn pose() -> impl Strategy<Value = Pose> {
-    (prop::array::uniform3(-0.5..0.5f64), prop::array::uniform3(-3.0..3.0f64)).prop_map(|(xyz, zyx)| Pose { xyz, zyx })
+    (
+        prop::array::uniform3(-0.5..0.5f64),
+        prop::array::uniform3(-3.0..3.0f64),
+    )
+        .prop_map(|(xyz, zyx)| Pose { xyz, zyx })
 }
 
 fn case() -> impl Strategy<Value = Case> {
@@ -59,25 +98,36 @@ fn case() -> impl Strategy<Value = Case> {
                 prop::array::uniform4(0.01..2.0f64),
             )
         })
-        .prop_map(|(joints, base, end_eff, m, mode, p32, p4, optimize, gain, mut commands, mags)| {
-            let mut p = [0.0; 36];
-            for (k, v) in p32.iter().chain(p4.iter()).enumerate() {
-                p[k] = *v;
-            }
-            for i in 0..6 {
-                p[i * 6 + i] += 1.0;
-            }
-            for (c, mag) in commands.iter_mut().zip(mags) {
-                c.iter_mut().for_each(|v| *v *= mag);
-            }
-            let q0 = joints.iter().map(|j| j.2).collect();
-            let robot = Robot {
-                dh: joints.iter().map(|j| j.0.clone()).collect(),
-                comp: Compensation { base, end_eff },
-                limits: Some(joints.iter().map(|j| j.1.clone()).collect()),
-            };
-            Case { robot, q0, m, mode: JogMode::from_index(mode).unwrap(), p, optimize, gain, commands }
-        })
+        .prop_map(
+            |(joints, base, end_eff, m, mode, p32, p4, optimize, gain, mut commands, mags)| {
+                let mut p = [0.0; 36];
+                for (k, v) in p32.iter().chain(p4.iter()).enumerate() {
+                    p[k] = *v;
+                }
+                for i in 0..6 {
+                    p[i * 6 + i] += 1.0;
+                }
+                for (c, mag) in commands.iter_mut().zip(mags) {
+                    c.iter_mut().for_each(|v| *v *= mag);
+                }
+                let q0 = joints.iter().map(|j| j.2).collect();
+                let robot = Robot {
+                    dh: joints.iter().map(|j| j.0.clone()).collect(),
+                    comp: Compensation { base, end_eff },
+                    limits: Some(joints.iter().map(|j| j.1.clone()).collect()),
+                };
+                Case {
+                    robot,
+                    q0,
+                    m,
+                    mode: JogMode::from_index(mode).unwrap(),
+                    p,
+                    optimize,
+                    gain,
+                    commands,
+                }
+            },
+        )
 }
 
 fn skew_free_rotation(mode: JogMode, r: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
@@ -90,7 +140,13 @@ fn skew_free_rotation(mode: JogMode, r: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3
 
 /// Runs a case for `N` joints; returns the number of steps that moved.
 fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
-    let params = JogParams { ctrl_dofs: c.m, mode: c.mode, optimize: c.optimize, dq_max: 1.0, ..JogParams::default() };
+    let params = JogParams {
+        ctrl_dofs: c.m,
+        mode: c.mode,
+        optimize: c.optimize,
+        dq_max: 1.0,
+        ..JogParams::default()
+    };
     let mut jog = JogCore::<N>::new(&c.robot, params).unwrap();
     let (qmin, qmax, dqmax) = (jog.qmin, jog.qmax, jog.dqmax);
     jog.set_q(&SVector::from_column_slice(&c.q0));
@@ -99,15 +155,48 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
     for step in 0..STEPS {
         let q = *jog.q();
         // Eq. (10) gradient, as critFcn computes it, times a gain.
-        let g = SVector::<f64, N>::from_fn(|i, _| -c.gain * (q[i] - 0.5 * (qmin[i] + qmax[i])) / (N as f64 * (qmax[i] - qmin[i]).powi(2)) * 50.0);
+        let g = SVector::<f64, N>::from_fn(|i, _| {
+            -c.gain * (q[i] - 0.5 * (qmin[i] + qmax[i])) / (N as f64 * (qmax[i] - qmin[i]).powi(2))
+                * 50.0
+        });
         let cmd = c.commands[(step / 50) % c.commands.len()];
-        let inp = JogInput { q_init: &[], dx: &cmd, enable: true, reset: false, critfcn_w: 0.0, dw_dq: g.as_slice(), int_stop: false, p: &c.p };
+        let inp = JogInput {
+            q_init: &[],
+            dx: &cmd,
+            enable: true,
+            reset: false,
+            critfcn_w: 0.0,
+            dw_dq: g.as_slice(),
+            int_stop: false,
+            p: &c.p,
+        };
         let o = *jog.step(&inp, TS);
-        prop_assert!(o.q.iter().chain(o.dq.iter()).chain(o.x.iter()).all(|v| v.is_finite()), "NaN at step {step}");
-        prop_assert!(o.factor.is_finite() && o.factor_singularity.is_finite() && o.manipulability.is_finite());
+        prop_assert!(
+            o.q.iter()
+                .chain(o.dq.iter())
+                .chain(o.x.iter())
+                .all(|v| v.is_finite()),
+            "NaN at step {step}"
+        );
+        prop_assert!(
+            o.factor.is_finite()
+                && o.factor_singularity.is_finite()
+                && o.manipulability.is_finite()
+        );
         for i in 0..N {
-            prop_assert!(o.dq[i].abs() <= dqmax[i], "joint {i}: |dq| = {} > {}", o.dq[i].abs(), dqmax[i]);
-            prop_assert!(o.q[i] >= qmin[i] && o.q[i] <= qmax[i], "joint {i}: q = {} outside [{}, {}]", o.q[i], qmin[i], qmax[i]);
+            prop_assert!(
+                o.dq[i].abs() <= dqmax[i],
+                "joint {i}: |dq| = {} > {}",
+                o.dq[i].abs(),
+                dqmax[i]
+            );
+            prop_assert!(
+                o.q[i] >= qmin[i] && o.q[i] <= qmax[i],
+                "joint {i}: q = {} outside [{}, {}]",
+                o.q[i],
+                qmin[i],
+                qmax[i]
+            );
         }
         // The controlled Jacobian at the output Q (where dQ was computed), built independently
         // of the core.
@@ -115,8 +204,10 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
         let t = jog.kin.fk_jac(&o.q, &mut j);
         let (tr, rr) = skew_free_rotation(c.mode, &t.r);
         let mut jc = SMatrix::<f64, 6, N>::zeros();
-        jc.fixed_rows_mut::<3>(0).copy_from(&(tr * j.fixed_rows::<3>(0)));
-        jc.fixed_rows_mut::<3>(3).copy_from(&(rr * j.fixed_rows::<3>(3)));
+        jc.fixed_rows_mut::<3>(0)
+            .copy_from(&(tr * j.fixed_rows::<3>(0)));
+        jc.fixed_rows_mut::<3>(3)
+            .copy_from(&(rr * j.fixed_rows::<3>(3)));
         if c.mode == JogMode::User {
             jc = pm * j;
         }
@@ -132,16 +223,31 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
             // End-effector velocity = factor · dX (same direction), in the controlled rows.
             let v = jc * o.dq;
             let err = (v - dx * o.factor).norm();
-            prop_assert!(err <= 1e-6 * (o.factor * dx.norm()).max(1e-9), "step {step}: |J dQ - k dX| = {err}, k = {}, status {:?}", o.factor, o.status);
+            prop_assert!(
+                err <= 1e-6 * (o.factor * dx.norm()).max(1e-9),
+                "step {step}: |J dQ - k dX| = {err}, k = {}, status {:?}",
+                o.factor,
+                o.status
+            );
         } else {
-            prop_assert!(matches!(o.status, Status::Ok | Status::SingularityStop | Status::JointLimitStop), "{:?}", o.status);
+            prop_assert!(
+                matches!(
+                    o.status,
+                    Status::Ok | Status::SingularityStop | Status::JointLimitStop
+                ),
+                "{:?}",
+                o.status
+            );
         }
         // The null-space term moves no controlled DoF.
         let f = Factor::new(&jc, c.m, 0.0);
         if f.chol && o.factor_singularity >= 0.1 {
             let dn = solve::null_space(&jc, &f, &g);
             let e = (jc * dn).norm();
-            prop_assert!(e <= 1e-9 * g.norm().max(1.0), "null-space term moves the task by {e}");
+            prop_assert!(
+                e <= 1e-9 * g.norm().max(1.0),
+                "null-space term moves the task by {e}"
+            );
         }
     }
     Ok(moved)

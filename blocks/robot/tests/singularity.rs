@@ -8,13 +8,26 @@ use rexy_robot::jog::{JogCore, JogInput, JogParams, Status};
 const TS: f64 = 0.002;
 
 fn input<'a>(dx: &'a [f64]) -> JogInput<'a> {
-    JogInput { q_init: &[], dx, enable: true, reset: false, critfcn_w: 0.0, dw_dq: &[], int_stop: false, p: &[] }
+    JogInput {
+        q_init: &[],
+        dx,
+        enable: true,
+        reset: false,
+        critfcn_w: 0.0,
+        dw_dq: &[],
+        int_stop: false,
+        p: &[],
+    }
 }
 
 #[test]
 fn wrist_singularity_stop_leave_and_never_deeper() {
     let robot = common::shipped("industrial6");
-    let params = JogParams { factor_min: 0.1, dq_max: 1.0, ..JogParams::default() };
+    let params = JogParams {
+        factor_min: 0.1,
+        dq_max: 1.0,
+        ..JogParams::default()
+    };
     let mut jog = JogCore::<6>::new(&robot, params).unwrap();
     let q0 = SVector::<f64, 6>::from([0.2, -0.4, 0.3, 0.4, 0.6, -0.2]);
     jog.set_q(&q0);
@@ -40,7 +53,11 @@ fn wrist_singularity_stop_leave_and_never_deeper() {
     let o = jog.out;
     assert_eq!(o.status, Status::SingularityStop);
     assert!(o.factor_singularity < 0.1);
-    assert!(o.q[4].abs() < 0.2, "stopped near q5 = 0, at q5 = {}", o.q[4]);
+    assert!(
+        o.q[4].abs() < 0.2,
+        "stopped near q5 = 0, at q5 = {}",
+        o.q[4]
+    );
     assert_eq!(o.dq.norm(), 0.0);
 
     // Deeper: the same command does not move it, however long it is held.
@@ -74,6 +91,9 @@ fn wrist_singularity_stop_leave_and_never_deeper() {
             break;
         }
     }
-    assert!(free, "the latch opens once the factor is back above the hysteresis band");
+    assert!(
+        free,
+        "the latch opens once the factor is back above the hysteresis band"
+    );
     assert!(jog.q()[4].abs() > q_stop[4].abs());
 }

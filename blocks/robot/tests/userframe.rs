@@ -6,11 +6,14 @@ mod common;
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3};
 use rexy_robot::jog::{JogCore, JogInput, JogMode, JogParams};
 use rexy_robot::kin::Kin;
-use rexy_robot::userframe::{laser_spot, UserFrame};
+use rexy_robot::userframe::{UserFrame, laser_spot};
 
 const H: f64 = 1e-6;
 
-fn plane_for<const N: usize>(kin: &Kin<N>, q: &SVector<f64, N>) -> (UserFrame, Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+fn plane_for<const N: usize>(
+    kin: &Kin<N>,
+    q: &SVector<f64, N>,
+) -> (UserFrame, Vector3<f64>, Vector3<f64>, Vector3<f64>) {
     // A plane 0.4 m in front of the laser, tilted against the beam.
     let t = kin.fk(q);
     let ze = t.r.column(2).into_owned();
@@ -18,7 +21,9 @@ fn plane_for<const N: usize>(kin: &Kin<N>, q: &SVector<f64, N>) -> (UserFrame, V
     let n = (-ze + Vector3::new(0.2, -0.1, 0.15)).normalize();
     let x0 = n.cross(&Vector3::new(0.3, 1.0, 0.2)).normalize();
     let f = UserFrame::laser_plane(o.into(), n.into(), x0.into()).unwrap();
-    let UserFrame::LaserPlane { o, x, z } = f else { unreachable!() };
+    let UserFrame::LaserPlane { o, x, z } = f else {
+        unreachable!()
+    };
     (f, o, x, z)
 }
 
@@ -44,7 +49,12 @@ fn robin1_laser_spot_matrix_matches_finite_differences() {
         qm[i] -= H;
         let fd = (coords(&qp) - coords(&qm)) / (2.0 * H);
         for r in 0..3 {
-            assert!((pj[(r, i)] - fd[r]).abs() < 1e-7, "row {r}, joint {i}: {} vs {}", pj[(r, i)], fd[r]);
+            assert!(
+                (pj[(r, i)] - fd[r]).abs() < 1e-7,
+                "row {r}, joint {i}: {} vs {}",
+                pj[(r, i)],
+                fd[r]
+            );
         }
         assert!(pj.fixed_rows::<3>(3).column(i).norm() == 0.0);
     }
@@ -54,7 +64,10 @@ fn robin1_laser_spot_matrix_matches_finite_differences() {
 fn robin2_pipe_matrix_matches_finite_differences() {
     let robot = common::shipped("robin2");
     let kin = Kin::<8>::new(&robot).unwrap();
-    let (c, a) = (Vector3::new(0.05, -0.02, 0.1), Vector3::new(0.1, 0.05, 1.0).normalize());
+    let (c, a) = (
+        Vector3::new(0.05, -0.02, 0.1),
+        Vector3::new(0.1, 0.05, 1.0).normalize(),
+    );
     let f = UserFrame::pipe(c.into(), a.into()).unwrap();
     let q = SVector::<f64, 8>::from([0.3, 0.3, -0.6, 0.9, 0.2, 0.4, -0.3, 0.1]);
     let mut j = SMatrix::<f64, 6, 8>::zeros();
@@ -78,12 +91,21 @@ fn robin2_pipe_matrix_matches_finite_differences() {
         let d = (cyl(&qp) - cyl(&qm)) / (2.0 * H);
         let fd = [d[0], radius * d[1], d[2]];
         for r in 0..3 {
-            assert!((pj[(r, i)] - fd[r]).abs() < 1e-7, "row {r}, joint {i}: {} vs {}", pj[(r, i)], fd[r]);
+            assert!(
+                (pj[(r, i)] - fd[r]).abs() < 1e-7,
+                "row {r}, joint {i}: {} vs {}",
+                pj[(r, i)],
+                fd[r]
+            );
         }
         // Heading: the angular velocity about the surface normal.
         let (rp, rm) = (kin.fk(&qp).r, kin.fk(&qm).r);
         let w: Matrix3<f64> = (rp - rm) / (2.0 * H) * t.r.transpose();
-        let omega = Vector3::new(w[(2, 1)] - w[(1, 2)], w[(0, 2)] - w[(2, 0)], w[(1, 0)] - w[(0, 1)]) * 0.5;
+        let omega = Vector3::new(
+            w[(2, 1)] - w[(1, 2)],
+            w[(0, 2)] - w[(2, 0)],
+            w[(1, 0)] - w[(0, 1)],
+        ) * 0.5;
         assert!((pj[(3, i)] - e1.dot(&omega)).abs() < 1e-7);
     }
 }
@@ -95,7 +117,12 @@ fn robin1_jogs_the_spot_along_the_plane() {
     let kin = Kin::<6>::new(&robot).unwrap();
     let (f, o, x, z) = plane_for(&kin, &q0);
     let y = z.cross(&x);
-    let params = JogParams { ctrl_dofs: 2, mode: JogMode::User, user_frame: f, ..JogParams::default() };
+    let params = JogParams {
+        ctrl_dofs: 2,
+        mode: JogMode::User,
+        user_frame: f,
+        ..JogParams::default()
+    };
     let mut jog = JogCore::<6>::new(&robot, params).unwrap();
     jog.set_q(&q0);
     let spot = |q: &SVector<f64, 6>| laser_spot(&kin.fk(q), &o, &z).unwrap().0;
@@ -103,11 +130,27 @@ fn robin1_jogs_the_spot_along_the_plane() {
     let dx = [0.02, 0.0, 0.0, 0.0, 0.0, 0.0];
     let ts = 0.001;
     for _ in 0..500 {
-        jog.step(&JogInput { q_init: &[], dx: &dx, enable: true, reset: false, critfcn_w: 0.0, dw_dq: &[], int_stop: false, p: &[] }, ts);
+        jog.step(
+            &JogInput {
+                q_init: &[],
+                dx: &dx,
+                enable: true,
+                reset: false,
+                critfcn_w: 0.0,
+                dw_dq: &[],
+                int_stop: false,
+                p: &[],
+            },
+            ts,
+        );
     }
     let s1 = spot(jog.q());
     // 499 integrated samples at 2 cm/s along x_r; y_r unchanged (Euler: second order drift).
     let moved = s1 - s0;
-    assert!((x.dot(&moved) - 0.02 * 0.499).abs() < 2e-4, "along x: {}", x.dot(&moved));
+    assert!(
+        (x.dot(&moved) - 0.02 * 0.499).abs() < 2e-4,
+        "along x: {}",
+        x.dot(&moved)
+    );
     assert!(y.dot(&moved).abs() < 2e-4, "along y: {}", y.dot(&moved));
 }

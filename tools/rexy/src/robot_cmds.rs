@@ -88,13 +88,20 @@ fn numbers(text: &str, what: &str) -> anyhow::Result<Vec<f64>> {
             let s = s.trim();
             match s.parse::<f64>() {
                 Ok(x) if x.is_finite() => Ok(x),
-                _ => Err(invalid(format!("{what}: value {} (`{s}`) is not a finite number", i + 1))),
+                _ => Err(invalid(format!(
+                    "{what}: value {} (`{s}`) is not a finite number",
+                    i + 1
+                ))),
             }
         })
         .collect()
 }
 
-fn load(dh: &std::path::Path, comp: Option<&std::path::Path>, limits: Option<&std::path::Path>) -> anyhow::Result<Robot> {
+fn load(
+    dh: &std::path::Path,
+    comp: Option<&std::path::Path>,
+    limits: Option<&std::path::Path>,
+) -> anyhow::Result<Robot> {
     model::load(dh, comp, limits).map_err(|e| invalid(e.to_string()))
 }
 
@@ -109,12 +116,20 @@ fn emit(v: &serde_json::Value) -> anyhow::Result<()> {
 
 fn matrix_rows(t: &Frame) -> serde_json::Value {
     let m = t.to_matrix();
-    json!((0..4).map(|i| (0..4).map(|k| m[(i, k)]).collect::<Vec<_>>()).collect::<Vec<_>>())
+    json!(
+        (0..4)
+            .map(|i| (0..4).map(|k| m[(i, k)]).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+    )
 }
 
 fn check_q(q: &[f64], n: usize, dh: &std::path::Path) -> anyhow::Result<()> {
     if q.len() != n {
-        return Err(invalid(format!("--q: {} values given, but {} has {n} joints: give one per joint", q.len(), dh.display())));
+        return Err(invalid(format!(
+            "--q: {} values given, but {} has {n} joints: give one per joint",
+            q.len(),
+            dh.display()
+        )));
     }
     Ok(())
 }
@@ -124,10 +139,15 @@ pub fn fk(a: FkArgs) -> anyhow::Result<ExitCode> {
     let q = numbers(&a.q, "--q")?;
     let n = robot.joints();
     check_q(&q, n, &a.dh)?;
-    let kin = AnyKin::new(&robot).ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
+    let kin = AnyKin::new(&robot)
+        .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
     let mut jac = vec![0.0; 6 * n];
-    let t = kin.fk_jac_slice(&q, &mut jac).ok_or_else(|| invalid("--q: wrong number of values"))?;
-    let j_rows: Vec<Vec<f64>> = (0..6).map(|r| (0..n).map(|c| jac[c * 6 + r]).collect()).collect();
+    let t = kin
+        .fk_jac_slice(&q, &mut jac)
+        .ok_or_else(|| invalid("--q: wrong number of values"))?;
+    let j_rows: Vec<Vec<f64>> = (0..6)
+        .map(|r| (0..n).map(|c| jac[c * 6 + r]).collect())
+        .collect();
     let x = rexy_robot::jog::pose_of(&t);
     emit(&json!({"T_eb": matrix_rows(&t), "J_eb": j_rows, "X": x}))?;
     Ok(ExitCode::SUCCESS)
@@ -140,19 +160,33 @@ pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
     check_q(&q, n, &a.dh)?;
     let dx = numbers(&a.dx, "--dx")?;
     if !(1..=6).contains(&a.ctrl_dofs) {
-        return Err(invalid(format!("--ctrl-dofs: {} is outside 1..=6", a.ctrl_dofs)));
+        return Err(invalid(format!(
+            "--ctrl-dofs: {} is outside 1..=6",
+            a.ctrl_dofs
+        )));
     }
     if dx.len() != a.ctrl_dofs {
-        return Err(invalid(format!("--dx: {} values given, but --ctrl-dofs is {}: give one per controlled DoF", dx.len(), a.ctrl_dofs)));
+        return Err(invalid(format!(
+            "--dx: {} values given, but --ctrl-dofs is {}: give one per controlled DoF",
+            dx.len(),
+            a.ctrl_dofs
+        )));
     }
-    let mode = JogMode::from_name(&a.mode)
-        .ok_or_else(|| invalid(format!("--mode: `{}` is not one of world, tool, world-tool, user", a.mode)))?;
+    let mode = JogMode::from_name(&a.mode).ok_or_else(|| {
+        invalid(format!(
+            "--mode: `{}` is not one of world, tool, world-tool, user",
+            a.mode
+        ))
+    })?;
     let mut p = Vec::new();
     match (&a.p, mode) {
         (Some(text), _) => {
             let rows = numbers(text, "--p")?;
             if rows.len() != 36 {
-                return Err(invalid(format!("--p: {} values given, 36 (6x6, row by row) needed", rows.len())));
+                return Err(invalid(format!(
+                    "--p: {} values given, 36 (6x6, row by row) needed",
+                    rows.len()
+                )));
             }
             // Row-major on the command line, column-major inside.
             p = (0..36).map(|k| rows[(k % 6) * 6 + k / 6]).collect();
@@ -160,9 +194,16 @@ pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
         (None, JogMode::User) => return Err(invalid("--mode user needs --p (36 values)")),
         _ => {}
     }
-    let params = JogParams { ctrl_dofs: a.ctrl_dofs, mode, ..JogParams::default() };
-    let jog = AnyJog::new(&robot, params).ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
-    let (dq, _) = jog.min_norm(&q, &dx, &p).ok_or_else(|| invalid("--q: wrong number of values"))?;
+    let params = JogParams {
+        ctrl_dofs: a.ctrl_dofs,
+        mode,
+        ..JogParams::default()
+    };
+    let jog = AnyJog::new(&robot, params)
+        .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
+    let (dq, _) = jog
+        .min_norm(&q, &dx, &p)
+        .ok_or_else(|| invalid("--q: wrong number of values"))?;
     emit(&json!({ "dQ": dq }))?;
     Ok(ExitCode::SUCCESS)
 }
@@ -179,13 +220,17 @@ pub fn bench(c: BenchCmd) -> anyhow::Result<ExitCode> {
 const BENCH_BLOCK: u64 = 1000;
 
 fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
+    use rexy_runtime::ParamValue;
     use rexy_runtime::block::DiskFiles;
     use rexy_runtime::testing::Harness;
-    use rexy_runtime::ParamValue;
     let robot = load(&a.dh, a.comp.as_deref(), a.limits.as_deref())?;
     let n = robot.joints();
     if !(1..=6).contains(&a.ctrl_dofs) || a.ctrl_dofs > n {
-        return Err(invalid(format!("--ctrl-dofs: {} is outside 1..={}", a.ctrl_dofs, n.min(6))));
+        return Err(invalid(format!(
+            "--ctrl-dofs: {} is outside 1..={}",
+            a.ctrl_dofs,
+            n.min(6)
+        )));
     }
     if a.steps == 0 {
         return Err(invalid("--steps: must be at least 1"));
@@ -203,14 +248,22 @@ fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
     if let Some(l) = &a.limits {
         params.push(("jointsLimit", path(l)));
     }
-    let mut h = Harness::with_files::<rexy_robot::Jog>(&params, 0.001, std::path::Path::new("."), &DiskFiles)
-        .map_err(|e| invalid(e.to_string()))?;
+    let mut h = Harness::with_files::<rexy_robot::Jog>(
+        &params,
+        0.001,
+        std::path::Path::new("."),
+        &DiskFiles,
+    )
+    .map_err(|e| invalid(e.to_string()))?;
     // A generic, non-singular start inside the limits.
     let q0: Vec<f64> = (0..n)
         .map(|i| {
             let q = 0.4 * ((i + 1) as f64).sin();
             match robot.limits.as_ref().and_then(|l| l.get(i)) {
-                Some(l) => q.clamp(l.qmin + 0.25 * (l.qmax - l.qmin), l.qmax - 0.25 * (l.qmax - l.qmin)),
+                Some(l) => q.clamp(
+                    l.qmin + 0.25 * (l.qmax - l.qmin),
+                    l.qmax - 0.25 * (l.qmax - l.qmin),
+                ),
                 None => q,
             }
         })

@@ -46,7 +46,7 @@ fn bench_step<const N: usize>(c: &mut Criterion, name: &str, optimize: bool) {
     c.bench_function(&format!("{name}: JOG step (optimize={optimize})"), |b| {
         b.iter(|| {
             k += 1;
-            let s = if (k / 1000) % 2 == 0 { 1.0 } else { -1.0 };
+            let s = if (k / 1000).is_multiple_of(2) { 1.0 } else { -1.0 };
             let dx = [0.05 * s, -0.03 * s, 0.04 * s, 0.1 * s, -0.1 * s, 0.05 * s];
             let inp = JogInput {
                 q_init: &[],

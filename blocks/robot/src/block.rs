@@ -303,7 +303,10 @@ fn text(f: &rexy_runtime::block::LoadedFile) -> Result<String, InitError> {
 }
 
 /// Static tables (DH, compensation, limits) as row-major rows.
-pub(crate) fn tables(robot: &Robot, dq_max: f64) -> (Vec<[f64; 5]>, [[f64; 6]; 2], Vec<[f64; 3]>) {
+/// DH rows, compensation rows, limit rows.
+pub(crate) type Tables = (Vec<[f64; 5]>, [[f64; 6]; 2], Vec<[f64; 3]>);
+
+pub(crate) fn tables(robot: &Robot, dq_max: f64) -> Tables {
     let dh = robot
         .dh
         .iter()

@@ -271,6 +271,7 @@ impl Block for CritFcn {
 impl CritFcn {
     /// Computes `w`, its gradient and the clearance into the block's state; false (state
     /// unchanged) if the result is not finite.
+    #[allow(clippy::needless_range_loop)]
     fn evaluate(&mut self, q_in: &[f64], weights: &[f64], def: &[f64], gl: f64, go: f64) -> bool {
         self.q.copy_from_slice(q_in);
         self.scratch.iter_mut().for_each(|g| *g = 0.0);

@@ -11,6 +11,9 @@
 //! with eigenvalues below `EIG_TOL` (singular values below `1e-5`, as KDL's default `eps`)
 //! truncated. Damped least squares replaces `A` by `A + lambda^2 I`.
 
+// Index loops read like the textbook algorithms they implement.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Matrix6, SMatrix, SVector, Vector6};
 
 /// Pivots (squared singular-value scale) below this, relative to `max(1, max diag A)`, leave
@@ -107,6 +110,8 @@ impl Factor {
             for k in 0..jj {
                 d -= self.l[jj][k] * self.l[jj][k];
             }
+            // Written so that a NaN pivot also fails.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(d > tol) {
                 return false;
             }

@@ -23,17 +23,16 @@ pub const CHOL_TOL: f64 = 1e-10;
 /// treated as zero.
 pub const EIG_TOL: f64 = 1e-10;
 
-/// A factorisation of `A = J J^T + lambda^2 I` that applies `A+`.
+/// A factorisation of `A = J J^T + lambda^2 I` that applies `A+`. Small (one 6x6 array) and
+/// built with constant loop bounds, so the fast path unrolls and needs no bounds checks.
 #[derive(Debug, Clone, Copy)]
 pub struct Factor {
-    /// Lower Cholesky factor of the m x m block, row-major (valid when `chol`).
+    /// Cholesky path: the lower factor `L` (row-major). Eigen path: the eigenvectors
+    /// (`l[r][k]` is row `r` of eigenvector `k`).
     l: [[f64; 6]; 6],
-    /// `1 / L_ii`.
-    inv_diag: [f64; 6],
+    /// Cholesky path: `1 / L_ii`. Eigen path: `1 / lambda_k`, 0 for truncated ones.
+    d: [f64; 6],
     m: usize,
-    /// Eigenvectors and inverted (truncated) eigenvalues of the padded A (valid when `!chol`).
-    u: Matrix6<f64>,
-    inv: Vector6<f64>,
     pub chol: bool,
     /// `sqrt(det(J J^T + lambda^2 I))` over the m controlled rows: Yoshikawa's manipulability
     /// when undamped.
@@ -44,87 +43,80 @@ pub struct Factor {
 
 impl Factor {
     /// Factors `A = J J^T + damping2 · I` over the first `m` rows of `j` (rows `m..6` of `j`
-    /// must be zero).
+    /// must be zero; `A` is padded with the identity there).
     pub fn new<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize, damping2: f64) -> Factor {
         let m = m.min(6);
         let js = j.as_slice(); // column-major: js[c * 6 + r]
         let mut a = [[0.0f64; 6]; 6];
         for c in 0..N {
-            let col = &js[c * 6..c * 6 + 6];
-            for i in 0..m {
-                let ji = col[i];
+            let col: &[f64; 6] = js[c * 6..c * 6 + 6].try_into().unwrap_or(&[0.0; 6]);
+            for i in 0..6 {
                 for k in 0..=i {
-                    a[i][k] += ji * col[k];
+                    a[i][k] += col[i] * col[k];
                 }
             }
         }
         let mut scale = 1.0_f64;
-        for (i, row) in a.iter_mut().enumerate().take(m) {
-            row[i] += damping2;
-            scale = scale.max(row[i]);
+        for i in 0..6 {
+            if i < m {
+                a[i][i] += damping2;
+                scale = scale.max(a[i][i]);
+            } else {
+                a[i] = [0.0; 6];
+                a[i][i] = 1.0;
+            }
         }
-        let mut f = Factor {
-            l: [[0.0; 6]; 6],
-            inv_diag: [0.0; 6],
-            m,
-            u: Matrix6::identity(),
-            inv: Vector6::zeros(),
-            chol: false,
-            manipulability: 0.0,
-            rank_deficiency: 0,
-        };
+        let mut f = Factor { l: [[0.0; 6]; 6], d: [0.0; 6], m, chol: false, manipulability: 0.0, rank_deficiency: 0 };
         if f.cholesky(&a, CHOL_TOL * scale) {
             return f;
         }
         // Ill-conditioned or rank-deficient: eigen-decomposition of the padded matrix.
-        let mut full = Matrix6::<f64>::identity();
-        for i in 0..m {
-            for k in 0..=i {
-                full[(i, k)] = a[i][k];
-                full[(k, i)] = a[i][k];
-            }
-        }
+        let full = Matrix6::<f64>::from_fn(|r, c| if r >= c { a[r][c] } else { a[c][r] });
         let eig = full.symmetric_eigen();
         let lmax = eig.eigenvalues.iter().fold(1.0_f64, |acc, &x| acc.max(x));
         let mut det = 1.0;
-        for i in 0..6 {
-            let lam = eig.eigenvalues[i];
+        for k in 0..6 {
+            let lam = eig.eigenvalues[k];
             det *= lam.max(0.0);
             if lam > EIG_TOL * lmax {
-                f.inv[i] = 1.0 / lam;
+                f.d[k] = 1.0 / lam;
             } else {
                 f.rank_deficiency += 1;
             }
+            for r in 0..6 {
+                f.l[r][k] = eig.eigenvectors[(r, k)];
+            }
         }
-        f.u = eig.eigenvectors;
         f.manipulability = det.sqrt();
         f
     }
 
-    /// Cholesky of the lower triangle of `a` (m x m); false when a pivot is below `tol`.
+    /// Cholesky of the lower triangle of the padded `a`; false when a pivot of the first `m`
+    /// rows is below `tol` (or not a number).
     fn cholesky(&mut self, a: &[[f64; 6]; 6], tol: f64) -> bool {
-        let m = self.m;
         let mut det_sqrt = 1.0;
-        for jj in 0..m {
+        for jj in 0..6 {
             let mut d = a[jj][jj];
             for k in 0..jj {
                 d -= self.l[jj][k] * self.l[jj][k];
             }
             // Written so that a NaN pivot also fails.
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if !(d > tol) {
+            if !(d > if jj < self.m { tol } else { 0.0 }) {
                 return false;
             }
             let ljj = d.sqrt();
             self.l[jj][jj] = ljj;
-            self.inv_diag[jj] = 1.0 / ljj;
-            det_sqrt *= ljj;
-            for i in jj + 1..m {
+            self.d[jj] = 1.0 / ljj;
+            if jj < self.m {
+                det_sqrt *= ljj;
+            }
+            for i in jj + 1..6 {
                 let mut s = a[i][jj];
                 for k in 0..jj {
                     s -= self.l[i][k] * self.l[jj][k];
                 }
-                self.l[i][jj] = s * self.inv_diag[jj];
+                self.l[i][jj] = s * self.d[jj];
             }
         }
         self.chol = true;
@@ -135,32 +127,43 @@ impl Factor {
     /// `A+ b` (rows `m..6` of `b` are ignored and come back zero).
     #[inline]
     pub fn apply(&self, b: &Vector6<f64>) -> Vector6<f64> {
+        let mut y = [0.0f64; 6];
+        for i in 0..self.m {
+            y[i] = b[i];
+        }
         if self.chol {
-            let m = self.m;
-            let mut y = [0.0f64; 6];
             // L y' = b, then L^T x = y'.
-            for i in 0..m {
-                let mut s = b[i];
+            for i in 0..6 {
+                let mut s = y[i];
                 for k in 0..i {
                     s -= self.l[i][k] * y[k];
                 }
-                y[i] = s * self.inv_diag[i];
+                y[i] = s * self.d[i];
             }
-            for i in (0..m).rev() {
+            for i in (0..6).rev() {
                 let mut s = y[i];
-                for k in i + 1..m {
+                for k in i + 1..6 {
                     s -= self.l[k][i] * y[k];
                 }
-                y[i] = s * self.inv_diag[i];
+                y[i] = s * self.d[i];
             }
             Vector6::from(y)
         } else {
-            let mut bm = *b;
-            for i in self.m..6 {
-                bm[i] = 0.0;
+            let mut c = [0.0f64; 6];
+            for k in 0..6 {
+                let mut s = 0.0;
+                for r in 0..6 {
+                    s += self.l[r][k] * y[r];
+                }
+                c[k] = s * self.d[k];
             }
-            let c = self.u.transpose() * bm;
-            self.u * c.component_mul(&self.inv)
+            let mut x = [0.0f64; 6];
+            for r in 0..6 {
+                for k in 0..6 {
+                    x[r] += self.l[r][k] * c[k];
+                }
+            }
+            Vector6::from(x)
         }
     }
 }

@@ -69,9 +69,13 @@ pub struct BenchJogArgs {
     /// Number of timed steps.
     #[arg(long, default_value_t = 100_000)]
     pub steps: u64,
-    /// Turn on the null-space optimisation (with the joint-limit gradient of eq. 10).
+    /// Turn on the null-space optimisation (with a constant gradient).
     #[arg(long)]
     pub optimize: bool,
+    /// Start configuration, comma-separated (default: mid-range + 0.3 range sin(i), which
+    /// avoids the usual singular zero positions).
+    #[arg(long, allow_hyphen_values = true)]
+    pub q0: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -215,8 +219,8 @@ pub fn bench(c: BenchCmd) -> anyhow::Result<ExitCode> {
 }
 
 /// Steps per block of the benchmark: the command flips direction between blocks so the robot
-/// keeps moving back and forth (joint positions change every step) instead of running into a
-/// limit.
+/// moves back and forth (joint positions change every step), restarting from `Q_init` every
+/// other block.
 const BENCH_BLOCK: u64 = 1000;
 
 fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
@@ -256,18 +260,22 @@ fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
     )
     .map_err(|e| invalid(e.to_string()))?;
     // A generic, non-singular start inside the limits.
-    let q0: Vec<f64> = (0..n)
-        .map(|i| {
-            let q = 0.4 * ((i + 1) as f64).sin();
-            match robot.limits.as_ref().and_then(|l| l.get(i)) {
-                Some(l) => q.clamp(
-                    l.qmin + 0.25 * (l.qmax - l.qmin),
-                    l.qmax - 0.25 * (l.qmax - l.qmin),
-                ),
-                None => q,
-            }
-        })
-        .collect();
+    let q0: Vec<f64> = match &a.q0 {
+        Some(text) => {
+            let q = numbers(text, "--q0")?;
+            check_q(&q, n, &a.dh)?;
+            q
+        }
+        None => (0..n)
+            .map(|i| {
+                let s = ((i + 1) as f64).sin();
+                match robot.limits.as_ref().and_then(|l| l.get(i)) {
+                    Some(l) => 0.5 * (l.qmin + l.qmax) + 0.3 * (l.qmax - l.qmin).min(2.0 * std::f64::consts::PI) * s,
+                    None => 0.8 * s,
+                }
+            })
+            .collect(),
+    };
     h.set_vector("Q_init", &q0);
     h.set_bool("ENABLE", true);
     h.set_vector("critFcn_dW_dQ", &vec![0.01; n]);
@@ -282,6 +290,13 @@ fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
         let k = BENCH_BLOCK.min(a.steps - done);
         let cmd: Vec<f64> = dx.iter().map(|v| v * sign).collect();
         h.set_vector("dX", &cmd);
+        if sign > 0.0 {
+            // Back to the start every other block, so the integration's drift never walks the
+            // robot into a limit or a singularity (the step would then measure a stop).
+            h.set_bool("RESET", true);
+            h.step();
+            h.set_bool("RESET", false);
+        }
         let t0 = std::time::Instant::now();
         for _ in 0..k {
             h.step();

@@ -97,3 +97,48 @@ fn wrist_singularity_stop_leave_and_never_deeper() {
     );
     assert!(jog.q()[4].abs() > q_stop[4].abs());
 }
+
+#[test]
+fn hysteresis_keeps_the_stop_latched_just_above_the_threshold() {
+    let robot = common::shipped("industrial6");
+    let params = JogParams { factor_min: 0.1, factor_hysteresis: 0.5, ..JogParams::default() };
+    let mut jog = JogCore::<6>::new(&robot, params).unwrap();
+    let q0 = SVector::<f64, 6>::from([0.2, -0.4, 0.3, 0.4, 0.6, -0.2]);
+    jog.set_q(&q0);
+    let mut j = SMatrix::<f64, 6, 6>::zeros();
+    jog.kin.fk_jac(&q0, &mut j);
+    let twist: Vec<f64> = (j.column(4) * -0.3).iter().copied().collect();
+    let back: Vec<f64> = twist.iter().map(|v| -v).collect();
+    let mut stopped = false;
+    for _ in 0..20_000 {
+        if jog.step(&input(&twist), TS).singularity_stop {
+            stopped = true;
+            break;
+        }
+    }
+    assert!(stopped);
+    // Back out until the factor is just above factor_min, inside the hysteresis band.
+    let mut in_band = false;
+    for _ in 0..20_000 {
+        let o = *jog.step(&input(&back), TS);
+        assert_eq!(o.status, Status::SingularityLeaving);
+        if o.factor_singularity >= 0.1 && o.factor_singularity < 0.12 {
+            in_band = true;
+            break;
+        }
+    }
+    assert!(in_band);
+    // Pushing in again: still latched, so it stops at once instead of creeping back to k_min.
+    jog.step(&input(&twist), TS); // integrates the last leaving step
+    let q_band = *jog.q();
+    for _ in 0..100 {
+        let o = *jog.step(&input(&twist), TS);
+        assert!(o.singularity_stop, "{:?} at k_s = {}", o.status, o.factor_singularity);
+    }
+    assert_eq!(*jog.q(), q_band);
+    // Without hysteresis the same manoeuvre moves again until k_s < factor_min.
+    let mut jog0 = JogCore::<6>::new(&robot, JogParams { factor_hysteresis: 0.0, ..params }).unwrap();
+    jog0.set_q(&q_band);
+    let o = *jog0.step(&input(&twist), TS);
+    assert!(!o.singularity_stop && o.dq.norm() > 0.0);
+}

@@ -17,8 +17,8 @@ fi
 python3 -m pip install -q --disable-pip-version-check mcap jsonschema pytest
 
 cargo build -p rexy
-export REXY_BIN="$PWD/target/debug/rexy"
+export REXY_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/rexy"
 cargo test --workspace
 
-if [ -d tests/kdl ]; then /usr/bin/python3 -m pytest -q tests/kdl; fi
-if [ -d tests/log ]; then python3 -m pytest -q tests/log; fi
+if [ -d tests/kdl ]; then tests/kdl/run.sh; fi
+if [ -d tests/log ]; then python3 -m pytest -q -p no:cacheprovider tests/log; fi

@@ -33,14 +33,7 @@ pub fn run_realtime(plan: Plan, opts: &RunOptions, mut recorder: Option<Box<dyn 
     }
     let stop = opts.stop.clone().unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
     let duration = opts.duration_ns.unwrap_or(u64::MAX);
-    let runners: Vec<TaskRunner> = plan
-        .tasks
-        .into_iter()
-        .map(|t| {
-            let rec = recorder.as_mut().map(|r| r.task_recorder(&t.layout()));
-            TaskRunner::new(t, rec)
-        })
-        .collect();
+    let runners: Vec<TaskRunner> = TaskRunner::all(plan.tasks, recorder.as_deref_mut());
     // Everything is built: start all grids from one instant a little in the future.
     let start = now_ns() + 2_000_000;
     let warned = Arc::new(AtomicBool::new(false));

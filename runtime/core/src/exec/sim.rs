@@ -25,14 +25,7 @@ pub fn run_sim_observed(
 ) -> Result<RunStats, ExecError> {
     let duration = opts.duration_ns.ok_or(ExecError::NoDuration)?;
     let wall = Instant::now();
-    let mut runners: Vec<TaskRunner> = plan
-        .tasks
-        .into_iter()
-        .map(|t| {
-            let rec = recorder.as_mut().map(|r| r.task_recorder(&t.layout()));
-            TaskRunner::new(t, rec)
-        })
-        .collect();
+    let mut runners: Vec<TaskRunner> = TaskRunner::all(plan.tasks, recorder.as_deref_mut());
     // Fixed order at equal instants: priority (high first), then declaration order.
     let mut order: Vec<usize> = (0..runners.len()).collect();
     order.sort_by_key(|&i| (std::cmp::Reverse(runners[i].plan.priority), i));

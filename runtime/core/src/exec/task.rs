@@ -4,7 +4,7 @@
 //! (its outputs keep their last values), the fault is counted and reported.
 
 use crate::diagram::TaskPlan;
-use crate::record::{TaskRecorder, TickInfo};
+use crate::record::{RunRecorder, TaskRecorder, TickInfo};
 use crate::block::{Io, StepCtx};
 use crate::stats::TaskStats;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -26,6 +26,17 @@ impl TaskRunner {
         let n = plan.blocks.len();
         let period_s = plan.period_ns as f64 * 1e-9;
         Self { plan, stats: TaskStats::new(), recorder, faulted: vec![false; n], faults: Vec::new(), period_s }
+    }
+
+    /// One runner per task, each with the recorder's task recorder when there is a recorder.
+    pub fn all(tasks: Vec<TaskPlan>, mut recorder: Option<&mut (dyn RunRecorder + '_)>) -> Vec<TaskRunner> {
+        tasks
+            .into_iter()
+            .map(|t| {
+                let rec = recorder.as_mut().map(|r| r.task_recorder(&t.layout()));
+                TaskRunner::new(t, rec)
+            })
+            .collect()
     }
 
     /// Resets every block (before the first tick of a run).

@@ -165,6 +165,8 @@ fn a_delay_breaks_a_loop_and_order_follows_flow_then_name() {
 fn a_period_that_is_not_a_multiple_of_the_tick_is_reported() {
     expect_err("[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\nperiod = 0.0025\n", 5, &["not a multiple of the tick"]);
     expect_err("[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\nfactor = 0\n", 5, &["at least 1"]);
+    expect_err("[executive]\ntick = 1000.0\n[[task]]\nname = \"t\"\nfactor = 9223372036854775807\n", 5, &["too long"]);
+    expect_err("[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\noffset = 9223372036854775807\n", 5, &["too long"]);
     let plan = load("[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\nperiod = 0.01\n").unwrap();
     assert_eq!(plan.tasks[0].factor, 10);
 }

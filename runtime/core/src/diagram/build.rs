@@ -176,6 +176,16 @@ impl Loader<'_> {
             Some(o) => *o.get_ref() as u64,
             None => 0,
         };
+        // Periods and offsets up to about a day; beyond, nanosecond arithmetic could overflow.
+        const MAX_NS: u64 = 100_000 * 1_000_000_000;
+        if factor.checked_mul(tick_ns).is_none_or(|p| p > MAX_NS) {
+            let span = ts.factor.as_ref().map(|f| f.span()).or(ts.period.as_ref().map(|p| p.span())).unwrap_or(ts.name.span());
+            return Err(self.err(span, "the task period is too long (at most 100000 s)"));
+        }
+        if offset_ticks.checked_mul(tick_ns).is_none_or(|o| o > MAX_NS) {
+            let span = ts.offset.as_ref().map_or(ts.name.span(), |o| o.span());
+            return Err(self.err(span, "`offset` is too long (at most 100000 s)"));
+        }
         let period_s = factor as f64 * tick_ns as f64 * 1e-9;
         let mut blocks: Vec<PBlock> = Vec::new();
         for b in &ts.blocks {

@@ -201,7 +201,7 @@ fn read_table<'a>(path: &'a Path, text: &str) -> Result<Table<'a>, ModelError> {
                     .and_then(|r| r.find(c))
                     .map_or(from, |p| from + p);
                 from = at + c.len();
-                (c.to_string(), raw[..at.min(raw.len())].chars().count() + 1)
+                (c.to_string(), raw.get(..at).map_or(0, |s| s.chars().count()) + 1)
             })
             .collect();
         match header {

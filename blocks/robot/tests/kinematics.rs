@@ -183,3 +183,21 @@ fn prismatic_joint_moves_along_its_axis_and_compensation_applies() {
     );
     assert!((j.column(0) - SVector::<f64, 6>::from([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])).norm() < 1e-14);
 }
+
+mod no_panic {
+    use proptest::prelude::*;
+    use rexy_robot::model;
+    use std::path::Path;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, ..ProptestConfig::default() })]
+        /// Any text, however malformed, gives a model or an error: never a panic.
+        #[test]
+        fn robot_files_never_panic(text in "(#|d|a|alpha|theta|type|joint|qmin|qmax|dqmax|frame|base|endEff|x|y|z|gamma|beta|R|P|é|\"|,|\n|\r|0|-1|1e9|inf|NaN| |\\.){0,60}") {
+            let p = Path::new("f.csv");
+            let _ = model::parse_dh(p, &text, Some(2));
+            let _ = model::parse_limits(p, &text, None);
+            let _ = model::parse_comp(p, &text);
+        }
+    }
+}

@@ -172,6 +172,15 @@ fn jog_robin1_draws_a_closed_square_with_the_laser() {
 fn jog_robin2_keeps_clear_of_the_inlet_pipes() {
     let jog = run("jog_robin2.toml", "JOG_robin2", 9);
     check_safe(&jog, "robin2");
+    // In pipe coordinates (axis = base z): 8 cm along the pipe by 4.5 s, then 7.2 cm of arc
+    // around it from 4.5 s to 8.2 s (the arc's ramp-in began at 4 s), the radius unchanged.
+    let x = |ms: usize| get(&jog[ms].1, "X").as_slice().to_vec();
+    let (a, b, c) = (x(0), x(4500), x(8200));
+    let radius = |p: &[f64]| p[0].hypot(p[1]);
+    assert!((b[2] - a[2] - 0.08).abs() < 5e-4, "along: {}", b[2] - a[2]);
+    let arc = radius(&b) * (c[1].atan2(c[0]) - b[1].atan2(b[0]));
+    assert!((arc.abs() - 0.072).abs() < 5e-4, "around: {arc}");
+    assert!((radius(&c) - radius(&a)).abs() < 5e-4 && (c[2] - b[2]).abs() < 5e-4);
     let crit = run("jog_robin2.toml", "critFcn_robin2", 9);
     assert_eq!(crit.len(), 450);
     for (t, o) in &crit {

@@ -22,6 +22,8 @@ struct Case {
     mode: JogMode,
     p: [f64; 36],
     optimize: bool,
+    /// Damped least squares on (then the direction check is skipped: DLS trades it away).
+    dls: bool,
     gain: f64,
     commands: Vec<[f64; 6]>,
 }
@@ -96,10 +98,11 @@ fn case() -> impl Strategy<Value = Case> {
                 0.0..2.0f64,
                 prop::collection::vec(prop::array::uniform6(-1.0..1.0f64), 4),
                 prop::array::uniform4(0.01..2.0f64),
+                prop::bool::weighted(0.2),
             )
         })
         .prop_map(
-            |(joints, base, end_eff, m, mode, p32, p4, optimize, gain, mut commands, mags)| {
+            |(joints, base, end_eff, m, mode, p32, p4, optimize, gain, mut commands, mags, dls)| {
                 let mut p = [0.0; 36];
                 for (k, v) in p32.iter().chain(p4.iter()).enumerate() {
                     p[k] = *v;
@@ -123,6 +126,7 @@ fn case() -> impl Strategy<Value = Case> {
                     mode: JogMode::from_index(mode).unwrap(),
                     p,
                     optimize,
+                    dls,
                     gain,
                     commands,
                 }
@@ -145,6 +149,7 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
         mode: c.mode,
         optimize: c.optimize,
         dq_max: 1.0,
+        dls_lambda: if c.dls { 0.05 } else { 0.0 },
         ..JogParams::default()
     };
     let mut jog = JogCore::<N>::new(&c.robot, params).unwrap();
@@ -220,11 +225,12 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
         }
         if o.dq.norm() > 0.0 {
             moved += 1;
-            // End-effector velocity = factor · dX (same direction), in the controlled rows.
+            // End-effector velocity = factor · dX (same direction), in the controlled rows
+            // (exact only without damping).
             let v = jc * o.dq;
             let err = (v - dx * o.factor).norm();
             prop_assert!(
-                err <= 1e-6 * (o.factor * dx.norm()).max(1e-9),
+                c.dls || err <= 1e-6 * (o.factor * dx.norm()).max(1e-9),
                 "step {step}: |J dQ - k dX| = {err}, k = {}, status {:?}",
                 o.factor,
                 o.status

@@ -7,6 +7,7 @@
 // (interface.md): base compensation, standard-DH segments, end-effector compensation.
 //
 // Usage: kdl_bench --dh DH.csv [--comp COMP.csv] [--limits LIMITS.csv] [--steps N]
+//        kdl_bench --dh DH.csv [--comp COMP.csv] --pose Q1,Q2,...   (prints T_eb, to check)
 // Prints one JSON object: {"dof", "steps", "ns_per_step", "fk_ns", "jac_ns", "nso_ns",
 // "errors", "checksum"}; the last three per-part figures come from separate timing loops.
 
@@ -94,6 +95,7 @@ KDL::Frame comp_frame(const Row& r) {
 struct Args {
     std::string dh, comp, limits;
     long steps = 100000;
+    std::vector<double> pose_q;  // --pose Q1,...: print T_eb at Q and exit (to check the chain)
 };
 
 Args parse_args(int argc, char** argv) {
@@ -106,6 +108,8 @@ Args parse_args(int argc, char** argv) {
         else if (k == "--comp") a.comp = v;
         else if (k == "--limits") a.limits = v;
         else if (k == "--steps") a.steps = std::stol(v);
+        else if (k == "--pose")
+            for (const auto& c : split(v)) a.pose_q.push_back(std::stod(c));
         else throw std::runtime_error("unknown argument " + k);
     }
     if (a.dh.empty()) throw std::runtime_error("--dh DH.csv is required");
@@ -158,6 +162,19 @@ int main(int argc, char** argv) try {
             mid[i] = 0.5 * (lo + hi);
             amp[i] = 0.3 * (hi - lo);
         }
+    }
+
+    if (!args.pose_q.empty()) {
+        if (args.pose_q.size() != n) throw std::runtime_error("--pose needs one value per joint");
+        KDL::JntArray qp(n);
+        for (unsigned i = 0; i < n; ++i) qp(i) = args.pose_q[i];
+        KDL::Frame t;
+        KDL::ChainFkSolverPos_recursive(chain).JntToCart(qp, t);
+        std::printf("{\"T_eb\": [");
+        for (int r = 0; r < 3; ++r)
+            std::printf("[%.17g, %.17g, %.17g, %.17g], ", t.M(r, 0), t.M(r, 1), t.M(r, 2), t.p(r));
+        std::printf("[0, 0, 0, 1]]}\n");
+        return 0;
     }
 
     KDL::JntArray opt_pos(n), weights(n);

@@ -26,8 +26,8 @@ IK_REL_TOL = 1e-9
 # Configurations whose Jacobian has a smaller singular value than this are "not well
 # conditioned" and skipped by the velocity-IK comparison.
 SIGMA_MIN_OK = 0.05
-FK_SAMPLES = 30
-IK_SAMPLES = 25
+FK_SAMPLES = 100
+IK_SAMPLES = 60
 
 
 def rng_for(robot, salt):
@@ -137,7 +137,7 @@ def test_jacobian_matches_finite_differences_of_fk(robot):
     """rexy's J_eb against central differences of rexy's own T_eb."""
     rng = rng_for(robot, "fd")
     h = 1e-6
-    for _ in range(2):
+    for _ in range(3):
         q = robot.random_q(rng)
         j = ref.rexy_fk(robot, q)["J_eb"]
         for i in range(robot.n):
@@ -180,3 +180,27 @@ def test_ik_min_norm_matches_kdl_pinv(robot):
         assert ref.max_abs_diff(out["dQ"], dq_kdl) <= IK_REL_TOL * scale, (q, dx, out["dQ"], dq_kdl)
         compared += 1
     assert compared >= IK_SAMPLES // 2, f"only {compared} well-conditioned configurations"
+
+
+@pytest.mark.parametrize("robot", ROBOTS, ids=IDS)
+def test_ik_three_ctrl_dofs_is_min_norm_of_the_position_rows(robot):
+    """--ctrl-dofs 3 in world mode: the least-norm dQ with J[:3] dQ = dX (KDL's Jacobian rows,
+    solved as J3^T (J3 J3^T)^-1 dX); PyKDL's wdls task weights need numpy, so no KDL solver."""
+    kr = kdl_robot(robot)
+    rng = rng_for(robot, "ik3")
+    compared = 0
+    for _ in range(IK_SAMPLES // 2):
+        q = robot.random_q(rng)
+        j3 = kr.jacobian(q)[:3]
+        jjt = ref.matmul(j3, ref.transpose(j3))
+        if math.sqrt(max(ref.sym_eigenvalues(jjt)[0], 0.0)) < SIGMA_MIN_OK:
+            continue
+        dx = [rng.uniform(-0.3, 0.3) for _ in range(3)]
+        y = ref.solve(jjt, dx)
+        dq_ref = [sum(j3[r][c] * y[r] for r in range(3)) for c in range(robot.n)]
+        out = ref.rexy_ik(robot, q, dx, ctrl_dofs=3)
+        assert "dQ" in out and len(out["dQ"]) == robot.n, out
+        scale = max(1.0, max(abs(v) for v in dq_ref))
+        assert ref.max_abs_diff(out["dQ"], dq_ref) <= IK_REL_TOL * scale, (q, dx, out["dQ"], dq_ref)
+        compared += 1
+    assert compared >= IK_SAMPLES // 4, f"only {compared} well-conditioned configurations"

@@ -7,6 +7,7 @@
 #   STEPS=20000 REPEAT=1 tools/kdl/bench.sh
 #   ROBOT=tests/kdl/robots/proto7 tools/kdl/bench.sh
 #   REXY_BIN=/path/to/rexy tools/kdl/bench.sh   # skip the cargo build, use that binary
+#   REXY_ARGS=--optimize tools/kdl/bench.sh      # extra arguments for rexy bench jog
 #
 # Needs g++, pkg-config and liborocos-kdl-dev (Debian), cargo for the rexy release build.
 set -euo pipefail
@@ -19,6 +20,7 @@ steps="${STEPS:-100000}"
 repeat="${REPEAT:-3}"
 robot="${ROBOT:-tests/kdl/robots/iiwa7}"
 ctrl_dofs="${CTRL_DOFS:-6}"
+read -r -a rexy_args <<<"${REXY_ARGS:-}"
 target="${CARGO_TARGET_DIR:-$root/target}"
 build="$target/kdl-bench"
 
@@ -60,7 +62,7 @@ for ((i = 0; i < repeat; i++)); do
     kdl_json="$("$build/kdl_bench" --dh "$dh" --comp "$comp" --limits "$limits" --steps "$steps")"
     kdl_runs+=("$(json_field ns_per_step <<<"$kdl_json")")
     rexy_json="$("$rexy" bench jog --dh "$dh" --comp "$comp" --limits "$limits" \
-        --ctrl-dofs "$ctrl_dofs" --steps "$steps")"
+        --ctrl-dofs "$ctrl_dofs" --steps "$steps" ${rexy_args[@]+"${rexy_args[@]}"})"
     rexy_runs+=("$(json_field ns_per_step <<<"$rexy_json")")
 done
 kdl_ns="$(printf '%s\n' "${kdl_runs[@]}" | best)"
@@ -68,7 +70,7 @@ rexy_ns="$(printf '%s\n' "${rexy_runs[@]}" | best)"
 
 echo "robot: $robot  steps: $steps  runs: $repeat (best of each shown)"
 echo "KDL  (FK + Jacobian + ChainIkSolverVel_pinv_nso): ${kdl_ns} ns/step   last run: $kdl_json"
-echo "rexy (bench jog, ctrl-dofs $ctrl_dofs):              ${rexy_ns} ns/step   last run: $rexy_json"
+echo "rexy (bench jog --ctrl-dofs $ctrl_dofs ${REXY_ARGS:-}): ${rexy_ns} ns/step   last run: $rexy_json"
 python3 - "$rexy_ns" "$kdl_ns" <<'EOF'
 import sys
 rexy, kdl = float(sys.argv[1]), float(sys.argv[2])

@@ -138,3 +138,27 @@ fn sigint_stops_a_real_time_run_cleanly() {
     let fast = &j["tasks"][0];
     assert!(fast["ticks"].as_u64().unwrap() > 100, "{fast}");
 }
+
+#[test]
+fn an_unprivileged_run_warns_once_and_keeps_running() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 || !Path::new("/usr/bin/setpriv").exists() {
+        eprintln!("skipped: needs root and setpriv to run rexy as an unprivileged user");
+        return;
+    }
+    let drop_privileges = ["--reuid=65534", "--regid=65534", "--clear-groups", "--inh-caps=-all"];
+    let bin = env!("CARGO_BIN_EXE_rexy");
+    let as_nobody = |args: &[&str]| {
+        Command::new("/usr/bin/setpriv").args(drop_privileges).arg(bin).args(args).current_dir(repo()).output().unwrap()
+    };
+    if !as_nobody(&["check", "diagrams/demo.toml"]).status.success() {
+        eprintln!("skipped: user nobody cannot read the binary or the diagram here");
+        return;
+    }
+    let out = as_nobody(&["run", "diagrams/demo.toml", "--duration", "0.5"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert_eq!(err.matches("warning: real time not fully available").count(), 1, "{err}");
+    assert!(err.contains("SCHED_FIFO priority refused"), "{err}");
+    assert!(text(&out.stdout).contains("realtime run"));
+}

@@ -17,9 +17,8 @@ use crate::record::RunRecorder;
 use crate::stats::RunStats;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use thread_priority::{
-    RealtimeThreadSchedulePolicy, ThreadBuilder, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
-};
+use thread_priority::unix::{set_thread_priority_and_policy, thread_native_id};
+use thread_priority::{RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy};
 
 /// Longest uninterrupted sleep, so that a stop request is seen quickly.
 const STOP_POLL_NS: u64 = 50_000_000;
@@ -27,49 +26,35 @@ const STOP_POLL_NS: u64 = 50_000_000;
 /// Runs `plan` in real time until `opts.duration_ns` of nominal time has passed (every tick with
 /// nominal time below it) or a stop is requested.
 pub fn run_realtime(plan: Plan, opts: &RunOptions, mut recorder: Option<Box<dyn RunRecorder>>) -> Result<RunStats, ExecError> {
-    let warnings: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(plan.warnings.clone()));
-    if opts.realtime {
-        lock_memory(&warnings);
-    }
+    let memory_problem = if opts.realtime { lock_memory() } else { None };
+    let priority_problem: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
     let stop = opts.stop.clone().unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
     let duration = opts.duration_ns.unwrap_or(u64::MAX);
     let runners: Vec<TaskRunner> = TaskRunner::all(plan.tasks, recorder.as_deref_mut());
     // Everything is built: start all grids from one instant a little in the future.
     let start = now_ns() + 2_000_000;
-    let warned = Arc::new(AtomicBool::new(false));
     let mut handles = Vec::new();
     for runner in runners {
         let stop = stop.clone();
-        let warnings = warnings.clone();
-        let warned = warned.clone();
+        let priority_problem = priority_problem.clone();
         let name = runner.plan.name.clone();
         let prio = runner.plan.priority;
         let want_rt = opts.realtime;
-        let body = move |runner: TaskRunner, rt: Result<(), String>| {
-            if let Err(e) = rt {
-                if !warned.swap(true, Ordering::Relaxed) {
-                    if let Ok(mut w) = warnings.lock() {
-                        w.push(format!(
-                            "real-time priority refused ({e}); tasks run at normal priority. To allow SCHED_FIFO, \
-                             run as root, or `sudo setcap cap_sys_nice,cap_ipc_lock+ep $(which rexy)`, or set \
-                             `rtprio 99` and `memlock unlimited` in /etc/security/limits.conf"
-                        ));
+        // A plain thread that raises its own priority: where the OS refuses, the task still
+        // runs (at normal priority) and one warning says why.
+        let handle = std::thread::Builder::new()
+            .name(format!("rexy-{name}"))
+            .spawn(move || {
+                if want_rt {
+                    if let Err(e) = raise_priority(prio) {
+                        if let Ok(mut p) = priority_problem.lock() {
+                            p.get_or_insert(e);
+                        }
                     }
                 }
-            }
-            task_loop(runner, start, duration, &stop)
-        };
-        let builder = ThreadBuilder::default().name(format!("rexy-{name}"));
-        let handle = if want_rt {
-            let value = ThreadPriorityValue::try_from(prio.clamp(1, 99)).map_err(|e| ExecError::Spawn(format!("{e:?}")))?;
-            builder
-                .priority(ThreadPriority::Crossplatform(value))
-                .policy(ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo))
-                .spawn(move |res| body(runner, res.map_err(|e| format!("{e:?}"))))
-        } else {
-            builder.spawn(move |_| body(runner, Ok(())))
-        }
-        .map_err(|e| ExecError::Spawn(e.to_string()))?;
+                task_loop(runner, start, duration, &stop)
+            })
+            .map_err(|e| ExecError::Spawn(e.to_string()))?;
         handles.push(handle);
     }
     let mut tasks = Vec::new();
@@ -81,7 +66,11 @@ pub fn run_realtime(plan: Plan, opts: &RunOptions, mut recorder: Option<Box<dyn 
         drop(runner);
     }
     let end = now_ns();
-    let warnings = warnings.lock().map(|w| w.clone()).unwrap_or_default();
+    let mut warnings = plan.warnings;
+    let priority_problem = priority_problem.lock().ok().and_then(|p| p.clone());
+    if let Some(w) = realtime_warning(priority_problem, memory_problem) {
+        warnings.push(w);
+    }
     let nominal_ns = if duration == u64::MAX { end.saturating_sub(start) } else { duration };
     let stats = RunStats { tasks, mode: "realtime".into(), wall_ns: end.saturating_sub(start), nominal_ns, warnings, faults };
     if let Some(r) = recorder.as_mut() {
@@ -134,15 +123,55 @@ fn task_loop(mut runner: TaskRunner, start: u64, duration: u64, stop: &AtomicBoo
     runner
 }
 
-fn lock_memory(warnings: &Mutex<Vec<String>>) {
-    // SAFETY: mlockall has no memory-safety preconditions.
-    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
-    if rc != 0 {
-        let e = std::io::Error::last_os_error();
-        if let Ok(mut w) = warnings.lock() {
-            w.push(format!(
-                "mlockall refused ({e}); memory may be paged out. Allow it with `ulimit -l unlimited` or `memlock unlimited` in /etc/security/limits.conf"
-            ));
-        }
+/// Puts the calling thread under SCHED_FIFO at `prio` (1..=99).
+fn raise_priority(prio: u8) -> Result<(), String> {
+    let value = ThreadPriorityValue::try_from(prio.clamp(1, 99)).map_err(|e| format!("{e:?}"))?;
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    )
+    .map_err(|e| match e {
+        thread_priority::Error::OS(code) => std::io::Error::from_raw_os_error(code).to_string(),
+        other => format!("{other:?}"),
+    })
+}
+
+/// The one warning about a refused real-time set-up, if anything was refused.
+fn realtime_warning(priority: Option<String>, memory: Option<String>) -> Option<String> {
+    let mut what = Vec::new();
+    if let Some(e) = priority {
+        what.push(format!("SCHED_FIFO priority refused ({e}), tasks run at normal priority"));
     }
+    if let Some(e) = memory {
+        what.push(format!("memory not locked ({e}), pages may be swapped out"));
+    }
+    if what.is_empty() {
+        return None;
+    }
+    Some(format!(
+        "real time not fully available: {}. To allow it, run as root, or \
+         `sudo setcap cap_sys_nice,cap_ipc_lock+ep $(which rexy)`, or set `rtprio 99` and \
+         `memlock unlimited` for your user in /etc/security/limits.conf",
+        what.join("; ")
+    ))
+}
+
+/// Locks the process's memory; `Some(reason)` where the OS does not allow it.
+fn lock_memory() -> Option<String> {
+    // MCL_FUTURE under a finite RLIMIT_MEMLOCK would make later thread stacks and allocations
+    // fail once the limit is reached: lock only where the limit does not apply.
+    let mut rl = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit writes into the valid `rl`; geteuid has no preconditions.
+    let (limited, root) = unsafe {
+        (libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut rl) != 0 || rl.rlim_cur != libc::RLIM_INFINITY, libc::geteuid() == 0)
+    };
+    if limited && !root {
+        return Some(format!("RLIMIT_MEMLOCK is {} KiB", rl.rlim_cur / 1024));
+    }
+    // SAFETY: mlockall has no memory-safety preconditions.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+        return Some(format!("mlockall: {}", std::io::Error::last_os_error()));
+    }
+    None
 }

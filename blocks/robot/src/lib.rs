@@ -1,4 +1,37 @@
-//! (to be written).
+//! # rexy-robot
+//!
+//! Serial-robot kinematics and the two robot blocks of the paper.
+//! - [`model`]: the robot as the user writes it (DH table, compensation, joint limits) parsed
+//!   from CSV with `file:line:col` errors;
+//! - [`kin`]: fixed-size forward kinematics and geometric Jacobian (`Kin<N>`, [`kin::AnyKin`]);
+//! - [`solve`]: allocation-free minimum-norm / damped solutions of `J dq = dx`;
+//! - [`jog`]: the coordinated-jogging algorithm, independent of the block API;
+//! - [`userframe`]: built-in user-defined jog frames (ROBIN 1 laser plane, ROBIN 2 pipe);
+//! - [`block`]: the `JOG` block, a thin wrapper of [`jog`];
+//! - [`critfcn`]: the `critFcn` block (joint-limit and cylinder-obstacle objective and gradient);
+//! - [`scene`]: what JOG and critFcn add to a log's 3-D scene.
+//!
+//! It knows nothing of diagrams, tasks or logs beyond the block API of `rexy-runtime`.
 
-/// Registers this crate's block types.
-pub fn register(_r: &mut rexy_runtime::Registry) {}
+pub mod block;
+pub mod critfcn;
+pub mod jog;
+pub mod kin;
+pub mod model;
+pub mod scene;
+pub mod solve;
+pub mod userframe;
+
+pub use block::Jog;
+pub use critfcn::CritFcn;
+
+/// Registers `JOG` and `critFcn` with their scene extensions.
+pub fn register(r: &mut rexy_runtime::Registry) {
+    // A name clash means a plugin registered first; the first registration stands.
+    if r.add::<Jog>("rexy-robot").is_ok() {
+        r.add_scene("JOG", scene::jog_scene);
+    }
+    if r.add::<CritFcn>("rexy-robot").is_ok() {
+        r.add_scene("critFcn", scene::critfcn_scene);
+    }
+}

@@ -1,0 +1,271 @@
+//! Minimum-norm solutions of `J · dq = dx` for an `m x n` controlled Jacobian (`m <= 6`), on
+//! fixed-size types and without allocation.
+//!
+//! `J` is stored as a 6 x N matrix whose rows `m..6` are zero. With `A = J J^T` (padded with the
+//! identity on rows/columns `m..6`), the Moore-Penrose pseudo-inverse is `J+ = J^T A+`, so
+//! - the particular solution is `dq_p = J^T A+ dx`,
+//! - the null-space term of eq. (8) is `(I - J+ J) g = g - J^T A+ (J g)`.
+//!
+//! `A+` is applied through a Cholesky factor of the m x m block when it is well conditioned
+//! (the fast path: a few hundred flops), else through the symmetric eigen-decomposition of `A`
+//! with eigenvalues below `EIG_TOL` (singular values below `1e-5`, as KDL's default `eps`)
+//! truncated. Damped least squares replaces `A` by `A + lambda^2 I`.
+
+// Index loops read like the textbook algorithms they implement.
+#![allow(clippy::needless_range_loop)]
+
+use nalgebra::{Matrix6, SMatrix, SVector, Vector6};
+
+/// Pivots (squared singular-value scale) below this, relative to `max(1, max diag A)`, leave
+/// the Cholesky path.
+pub const CHOL_TOL: f64 = 1e-10;
+/// Eigenvalues of `A` (squared singular values) below this, relative to `max(1, max eig)`, are
+/// treated as zero.
+pub const EIG_TOL: f64 = 1e-10;
+
+/// A factorisation of `A = J J^T + lambda^2 I` that applies `A+`. Small (one 6x6 array) and
+/// built with constant loop bounds, so the fast path unrolls and needs no bounds checks.
+#[derive(Debug, Clone, Copy)]
+pub struct Factor {
+    /// Cholesky path: the lower factor `L` (row-major). Eigen path: the eigenvectors
+    /// (`l[r][k]` is row `r` of eigenvector `k`).
+    l: [[f64; 6]; 6],
+    /// Cholesky path: `1 / L_ii`. Eigen path: `1 / lambda_k`, 0 for truncated ones.
+    d: [f64; 6],
+    m: usize,
+    pub chol: bool,
+    /// `sqrt(det(J J^T + lambda^2 I))` over the m controlled rows: Yoshikawa's manipulability
+    /// when undamped.
+    pub manipulability: f64,
+    /// Number of truncated (zero) singular values (0 on the Cholesky path).
+    pub rank_deficiency: usize,
+}
+
+impl Factor {
+    /// Factors `A = J J^T + damping2 · I` over the first `m` rows of `j` (rows `m..6` of `j`
+    /// must be zero; `A` is padded with the identity there).
+    pub fn new<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize, damping2: f64) -> Factor {
+        let m = m.min(6);
+        let js = j.as_slice(); // column-major: js[c * 6 + r]
+        let mut a = [[0.0f64; 6]; 6];
+        for c in 0..N {
+            let col: &[f64; 6] = js[c * 6..c * 6 + 6].try_into().unwrap_or(&[0.0; 6]);
+            for i in 0..6 {
+                for k in 0..=i {
+                    a[i][k] += col[i] * col[k];
+                }
+            }
+        }
+        let mut scale = 1.0_f64;
+        for i in 0..6 {
+            if i < m {
+                a[i][i] += damping2;
+                scale = scale.max(a[i][i]);
+            } else {
+                a[i] = [0.0; 6];
+                a[i][i] = 1.0;
+            }
+        }
+        let mut f = Factor { l: [[0.0; 6]; 6], d: [0.0; 6], m, chol: false, manipulability: 0.0, rank_deficiency: 0 };
+        if f.cholesky(&a, CHOL_TOL * scale) {
+            return f;
+        }
+        // Ill-conditioned or rank-deficient: eigen-decomposition of the padded matrix.
+        let full = Matrix6::<f64>::from_fn(|r, c| if r >= c { a[r][c] } else { a[c][r] });
+        let eig = full.symmetric_eigen();
+        let lmax = eig.eigenvalues.iter().fold(1.0_f64, |acc, &x| acc.max(x));
+        let mut det = 1.0;
+        for k in 0..6 {
+            let lam = eig.eigenvalues[k];
+            det *= lam.max(0.0);
+            if lam > EIG_TOL * lmax {
+                f.d[k] = 1.0 / lam;
+            } else {
+                f.rank_deficiency += 1;
+            }
+            for r in 0..6 {
+                f.l[r][k] = eig.eigenvectors[(r, k)];
+            }
+        }
+        f.manipulability = det.sqrt();
+        f
+    }
+
+    /// Cholesky of the lower triangle of the padded `a`; false when a pivot of the first `m`
+    /// rows is below `tol` (or not a number).
+    fn cholesky(&mut self, a: &[[f64; 6]; 6], tol: f64) -> bool {
+        let mut det_sqrt = 1.0;
+        for jj in 0..6 {
+            let mut d = a[jj][jj];
+            for k in 0..jj {
+                d -= self.l[jj][k] * self.l[jj][k];
+            }
+            // Written so that a NaN pivot also fails.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(d > if jj < self.m { tol } else { 0.0 }) {
+                return false;
+            }
+            let ljj = d.sqrt();
+            self.l[jj][jj] = ljj;
+            self.d[jj] = 1.0 / ljj;
+            if jj < self.m {
+                det_sqrt *= ljj;
+            }
+            for i in jj + 1..6 {
+                let mut s = a[i][jj];
+                for k in 0..jj {
+                    s -= self.l[i][k] * self.l[jj][k];
+                }
+                self.l[i][jj] = s * self.d[jj];
+            }
+        }
+        self.chol = true;
+        self.manipulability = det_sqrt;
+        true
+    }
+
+    /// `A+ b` (rows `m..6` of `b` are ignored and come back zero).
+    #[inline]
+    pub fn apply(&self, b: &Vector6<f64>) -> Vector6<f64> {
+        let mut y = [0.0f64; 6];
+        for i in 0..self.m {
+            y[i] = b[i];
+        }
+        if self.chol {
+            // L y' = b, then L^T x = y'.
+            for i in 0..6 {
+                let mut s = y[i];
+                for k in 0..i {
+                    s -= self.l[i][k] * y[k];
+                }
+                y[i] = s * self.d[i];
+            }
+            for i in (0..6).rev() {
+                let mut s = y[i];
+                for k in i + 1..6 {
+                    s -= self.l[k][i] * y[k];
+                }
+                y[i] = s * self.d[i];
+            }
+            Vector6::from(y)
+        } else {
+            let mut c = [0.0f64; 6];
+            for k in 0..6 {
+                let mut s = 0.0;
+                for r in 0..6 {
+                    s += self.l[r][k] * y[r];
+                }
+                c[k] = s * self.d[k];
+            }
+            let mut x = [0.0f64; 6];
+            for r in 0..6 {
+                for k in 0..6 {
+                    x[r] += self.l[r][k] * c[k];
+                }
+            }
+            Vector6::from(x)
+        }
+    }
+}
+
+/// `dq_p = J^T A+ dx`.
+#[inline]
+pub fn particular<const N: usize>(
+    j: &SMatrix<f64, 6, N>,
+    f: &Factor,
+    dx: &Vector6<f64>,
+) -> SVector<f64, N> {
+    j.transpose() * f.apply(dx)
+}
+
+/// `(I - J+ J) g`.
+#[inline]
+pub fn null_space<const N: usize>(
+    j: &SMatrix<f64, 6, N>,
+    f: &Factor,
+    g: &SVector<f64, N>,
+) -> SVector<f64, N> {
+    g - j.transpose() * f.apply(&(j * g))
+}
+
+/// The smallest singular value of the first `m` rows of `j` (via the eigenvalues of `J J^T`).
+pub fn sigma_min<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize) -> f64 {
+    // Rows m..6 of j are zero, so A has m..6 zero eigenvalues beside the block's m.
+    let a_small = j * j.transpose();
+    let e = a_small.symmetric_eigen();
+    // The padded rows contribute m..6 zero eigenvalues; the m largest belong to the block.
+    let mut ev: [f64; 6] = [0.0; 6];
+    ev.copy_from_slice(e.eigenvalues.as_slice());
+    ev.sort_by(|x, y| y.total_cmp(x));
+    ev.get(m.saturating_sub(1))
+        .copied()
+        .unwrap_or(0.0)
+        .max(0.0)
+        .sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, SMatrix};
+
+    fn pinv_ref(j: &DMatrix<f64>) -> DMatrix<f64> {
+        j.clone().pseudo_inverse(1e-12).unwrap()
+    }
+
+    #[test]
+    fn cholesky_path_matches_svd_pinv() {
+        let j = SMatrix::<f64, 6, 7>::from_fn(|i, k| {
+            ((i * 7 + k) as f64 * 0.37).sin() + if i == k { 2.0 } else { 0.0 }
+        });
+        for m in 1..=6 {
+            let mut jm = j;
+            for i in m..6 {
+                jm.row_mut(i).fill(0.0);
+            }
+            let f = Factor::new(&jm, m, 0.0);
+            assert!(f.chol);
+            let dx = Vector6::from_fn(|i, _| if i < m { 0.3 * i as f64 - 0.5 } else { 0.0 });
+            let dq = particular(&jm, &f, &dx);
+            let jd = DMatrix::from_fn(m, 7, |i, k| j[(i, k)]);
+            let dq_ref = pinv_ref(&jd) * DMatrix::from_fn(m, 1, |i, _| dx[i]);
+            for k in 0..7 {
+                assert!((dq[k] - dq_ref[k]).abs() < 1e-10, "m={m}");
+            }
+            let g = SVector::<f64, 7>::from_fn(|k, _| (k as f64).cos());
+            let dn = null_space(&jm, &f, &g);
+            assert!((jm * dn).norm() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn singular_falls_back_to_truncated_pinv() {
+        // Two identical rows: rank 1 of 2.
+        let mut j = SMatrix::<f64, 6, 3>::zeros();
+        j[(0, 0)] = 1.0;
+        j[(0, 1)] = 2.0;
+        j[(1, 0)] = 1.0;
+        j[(1, 1)] = 2.0;
+        let f = Factor::new(&j, 2, 0.0);
+        assert!(!f.chol);
+        assert_eq!(f.rank_deficiency, 1);
+        assert!(f.manipulability < 1e-6);
+        let dx = Vector6::new(1.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+        let dq = particular(&j, &f, &dx);
+        assert!((j * dq - dx).norm() < 1e-12);
+        assert!((dq - nalgebra::Vector3::new(0.2, 0.4, 0.0)).norm() < 1e-12);
+        assert!(sigma_min(&j, 2) < 1e-7);
+    }
+
+    #[test]
+    fn sigma_min_matches_svd() {
+        let j = SMatrix::<f64, 6, 7>::from_fn(|i, k| ((i * 3 + k * 5) as f64 * 0.71).cos());
+        let s = DMatrix::from_fn(4, 7, |i, k| j[(i, k)]).singular_values();
+        let mut jm = j;
+        for i in 4..6 {
+            jm.row_mut(i).fill(0.0);
+        }
+        let smin = s.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!((sigma_min(&jm, 4) - smin).abs() < 1e-9);
+    }
+}

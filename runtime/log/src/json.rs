@@ -108,15 +108,19 @@ fn push_type_schema(buf: &mut Vec<u8>, ty: SignalType) {
 
 /// `{"type":"array","items":{"type":"number"},"prefixItems":[...n...],"minItems":n,"maxItems":n`
 /// (left open for a description).
+/// (An empty array has no `prefixItems`, which must not be empty.)
 fn push_array(buf: &mut Vec<u8>, n: usize, element: impl Fn(&mut Vec<u8>)) {
-    buf.extend_from_slice(br#"{"type":"array","items":{"type":"number"},"prefixItems":["#);
-    for i in 0..n {
-        if i > 0 {
-            buf.push(b',');
+    buf.extend_from_slice(br#"{"type":"array","items":{"type":"number"}"#);
+    if n > 0 {
+        buf.extend_from_slice(br#","prefixItems":["#);
+        for i in 0..n {
+            if i > 0 {
+                buf.push(b',');
+            }
+            element(buf);
         }
-        element(buf);
+        buf.push(b']');
     }
-    buf.push(b']');
     push_len(buf, n);
 }
 
@@ -209,6 +213,11 @@ mod tests {
         assert_eq!(s["properties"]["T"]["prefixItems"][3]["prefixItems"][1]["type"][1], "null");
         assert_eq!(s["properties"]["OK"]["type"], "boolean");
         assert_eq!(s["required"], serde_json::json!(["Q", "T", "OK", "iE"]));
+        // An empty matrix (no obstacles): no `prefixItems` (it must not be empty).
+        let empty = [PortSchema { name: "O", ty: SignalType::Matrix(0, 7), description: String::new() }];
+        let s: serde_json::Value = serde_json::from_slice(&block_schema("rexy.X", "", &empty)).unwrap();
+        assert!(s["properties"]["O"].get("prefixItems").is_none());
+        assert_eq!(s["properties"]["O"]["maxItems"], 0);
     }
 }
 

@@ -99,3 +99,13 @@ def test_bad_input_exits_2(demo, tmp_path, args, text):
     r = rexy("replay", *[a.format(**fill) for a in args])
     assert r.returncode == 2, r.stdout + r.stderr
     assert r.stderr.startswith("error:") and text in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("cmd", [["info"], ["print", "/fast/INTEG_x"]])
+def test_closed_pipe_is_no_panic(demo, cmd):
+    """`rexy replay info LOG | head -1` ends quietly."""
+    p = subprocess.Popen([REXY, "replay", cmd[0], str(demo), *cmd[1:]], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.readline()
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=30) == 0 and "panicked" not in err, err

@@ -20,6 +20,17 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// `println!` that ignores a closed standard output (`rexy replay info LOG | head`), instead of
+/// panicking.
+macro_rules! outln {
+    () => {{
+        let _ = writeln!(std::io::stdout());
+    }};
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 #[derive(Args)]
 pub struct ReplayArgs {
     #[command(subcommand)]
@@ -139,12 +150,12 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
             "files": files.iter().map(|f| serde_json::json!({"name": f.name, "bytes": f.data.len()})).collect::<Vec<_>>(),
             "stats": stats,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!("log:      {}{}", log.path.display(), if log.finished() { "" } else { " (unfinished: no summary)" });
-    println!("diagram:  {}", diagram.unwrap_or_else(|| "(none recorded)".into()));
-    println!(
+    outln!("log:      {}{}", log.path.display(), if log.finished() { "" } else { " (unfinished: no summary)" });
+    outln!("diagram:  {}", diagram.unwrap_or_else(|| "(none recorded)".into()));
+    outln!(
         "mode:     {mode}{}",
         if mode == "realtime" { format!(" (time 0 = {start} ns since the Unix epoch)") } else { String::new() }
     );
@@ -152,27 +163,27 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
         .iter()
         .fold((u64::MAX, 0), |(a, b), c| (a.min(c.first_ns.unwrap_or(u64::MAX)), b.max(c.last_ns.unwrap_or(0))));
     if t0 <= t1 {
-        println!("time:     {} s .. {} s (run time)", secs(t0 - start), secs(t1 - start));
+        outln!("time:     {} s .. {} s (run time)", secs(t0 - start), secs(t1 - start));
     }
-    println!("messages: {}", ch.iter().map(|c| c.count).sum::<u64>());
-    println!();
+    outln!("messages: {}", ch.iter().map(|c| c.count).sum::<u64>());
+    outln!();
     let w = ch.iter().map(|c| c.topic.len()).max().unwrap_or(5).max(5);
-    println!("{:<w$}  {:<24}  {:>9}  {:>12}  {:>12}", "topic", "schema", "messages", "first [s]", "last [s]");
+    outln!("{:<w$}  {:<24}  {:>9}  {:>12}  {:>12}", "topic", "schema", "messages", "first [s]", "last [s]");
     for c in &ch {
         let t = |x: Option<u64>| x.map(|x| secs(x.saturating_sub(start))).unwrap_or_else(|| "-".into());
-        println!("{:<w$}  {:<24}  {:>9}  {:>12}  {:>12}", c.topic, c.schema_name, c.count, t(c.first_ns), t(c.last_ns));
+        outln!("{:<w$}  {:<24}  {:>9}  {:>12}  {:>12}", c.topic, c.schema_name, c.count, t(c.first_ns), t(c.last_ns));
     }
     if !files.is_empty() {
-        println!();
-        println!("recorded files:");
+        outln!();
+        outln!("recorded files:");
         for f in &files {
-            println!("  {} ({} bytes, {})", f.name, f.data.len(), f.media_type);
+            outln!("  {} ({} bytes, {})", f.name, f.data.len(), f.media_type);
         }
     }
-    println!();
+    outln!();
     match &stats {
         Some(s) => {
-            println!(
+            outln!(
                 "run statistics: {} s nominal{}",
                 secs(s["nominal_ns"].as_u64().unwrap_or(0)),
                 match s["wall_ns"].as_u64() {
@@ -180,9 +191,15 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
                     _ => String::new(),
                 }
             );
-            println!(
+            outln!(
                 "{:<12} {:>10} {:>9} {:>9} {:>8}  {:>26}  {:>26}",
-                "task", "period", "ticks", "overruns", "dropped", "lateness p50/p99/max [µs]", "exec p50/p99/max [µs]"
+                "task",
+                "period",
+                "ticks",
+                "overruns",
+                "dropped",
+                "lateness p50/p99/max [µs]",
+                "exec p50/p99/max [µs]"
             );
             for t in s["tasks"].as_array().into_iter().flatten() {
                 let name = t["name"].as_str().unwrap_or("?");
@@ -190,7 +207,7 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
                     let us = |x: &J| format!("{:.1}", x.as_u64().unwrap_or(0) as f64 * 1e-3);
                     format!("{}/{}/{}", us(&t[k]["p50"]), us(&t[k]["p99"]), us(&t[k]["max"]))
                 };
-                println!(
+                outln!(
                     "{:<12} {:>10} {:>9} {:>9} {:>8}  {:>26}  {:>26}",
                     name,
                     format!("{} ms", t["period_ns"].as_u64().unwrap_or(0) as f64 * 1e-6),
@@ -202,10 +219,10 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
                 );
             }
             for f in s["faults"].as_array().into_iter().flatten() {
-                println!("fault: {}", f.as_str().unwrap_or(""));
+                outln!("fault: {}", f.as_str().unwrap_or(""));
             }
         }
-        None => println!("run statistics: none (the run did not finish)"),
+        None => outln!("run statistics: none (the run did not finish)"),
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -316,7 +333,7 @@ fn export(log: &LogFile, out: &Path, topics: &[String]) -> anyhow::Result<ExitCo
     }
     for (topic, (mut w, header, path)) in writers {
         w.flush().with_context(|| format!("writing {}", path.display()))?;
-        println!("{topic} -> {} ({} columns)", path.display(), header.len() + 1);
+        outln!("{topic} -> {} ({} columns)", path.display(), header.len() + 1);
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -441,7 +458,7 @@ fn plot(
         let root = plotters::prelude::BitMapBackend::new(out, size);
         draw(root, &all, &title).map_err(|e| anyhow::anyhow!("drawing {}: {e}", out.display()))?;
     }
-    println!("{} series -> {}", all.len(), out.display());
+    outln!("{} series -> {}", all.len(), out.display());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -530,7 +547,7 @@ fn rerun(log: &LogFile, sets: &[String], out: Option<PathBuf>) -> anyhow::Result
     };
     match &report.difference {
         None => {
-            println!(
+            outln!(
                 "re-ran {} s of {}: {} messages on {} topics, identical bit for bit",
                 secs(report.duration_ns),
                 log.path.display(),
@@ -540,9 +557,9 @@ fn rerun(log: &LogFile, sets: &[String], out: Option<PathBuf>) -> anyhow::Result
             Ok(ExitCode::SUCCESS)
         }
         Some(d) => {
-            println!("re-ran {} s of {}: {d}", secs(report.duration_ns), log.path.display());
+            outln!("re-ran {} s of {}: {d}", secs(report.duration_ns), log.path.display());
             if keep {
-                println!("the re-run's log: {}", path.display());
+                outln!("the re-run's log: {}", path.display());
             }
             Ok(ExitCode::from(1))
         }

@@ -109,3 +109,27 @@ def test_closed_pipe_is_no_panic(demo, cmd):
     p.stdout.close()
     err = p.stderr.read().decode()
     assert p.wait(timeout=30) == 0 and "panicked" not in err, err
+
+
+def test_damaged_logs_never_panic(demo, tmp_path):
+    """Truncated and corrupted logs: every replay command ends with 0, 1 or 2, never a panic or
+    an abort (a damaged length field must not make the reader allocate without bound)."""
+    import random
+
+    data = demo.read_bytes()
+    rng = random.Random(7)
+    bad = tmp_path / "bad.mcap"
+    for i in range(45):
+        d = bytearray(data)
+        if i % 3 == 0:
+            d = d[: rng.randrange(8, len(d))]
+        elif i % 3 == 1:
+            for _ in range(20):
+                d[rng.randrange(8, len(d))] = rng.randrange(256)
+        else:
+            j = rng.randrange(8, len(d) - 8)
+            d[j : j + 8] = rng.randbytes(8)
+        bad.write_bytes(bytes(d))
+        for cmd in (["info"], ["export", "--out", str(tmp_path / "x")], ["plot", "/fast/INTEG_x.y", "--out", str(tmp_path / "x.svg")], ["rerun"]):
+            r = rexy("replay", cmd[0], str(bad), *cmd[1:])
+            assert r.returncode in (0, 1, 2) and "panicked" not in r.stderr, (i, cmd, r.returncode, r.stderr[-500:])

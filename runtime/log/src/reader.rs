@@ -7,12 +7,18 @@
 
 use crate::error::LogError;
 use crate::recorder::{META_DIAGRAM, META_RUN, META_STATS};
-use mcap::read::{LinearReader, Options};
+use mcap::Summary;
+use mcap::parse_record;
+use mcap::read::{LinearReader as RecordReader, Options};
 use mcap::records::Record;
-use mcap::{MessageStream, Summary};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use rexy_runtime::block::FileSource;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
+
+/// The largest record accepted inside a chunk (or the file's size, if larger): a damaged
+/// length field beyond it ends reading instead of allocating.
+const RECORD_LIMIT: usize = 64 << 20;
 
 /// A whole log file in memory.
 pub struct LogFile {
@@ -68,10 +74,6 @@ impl LogFile {
         Ok(LogFile { path: path.to_path_buf(), bytes })
     }
 
-    fn err(&self, e: impl std::fmt::Display) -> LogError {
-        LogError::Mcap { path: self.path.clone(), msg: e.to_string() }
-    }
-
     /// The summary section, present in a finished file.
     pub fn summary(&self) -> Option<Summary> {
         Summary::read(&self.bytes).ok().flatten()
@@ -82,6 +84,81 @@ impl LogFile {
         self.summary().is_some()
     }
 
+    /// Walks every record in file order (chunks decompressed), calling `on_channel` for each
+    /// new channel and `on_msg` for each message. Returns `Some(why)` when reading stopped
+    /// early (a truncated or damaged file: everything before is delivered).
+    ///
+    /// Built on the sans-IO reader with a record length limit, so a damaged length field
+    /// cannot make the reader allocate without bound.
+    fn walk(
+        &self,
+        on_channel: &mut dyn FnMut(&ChannelInfo),
+        on_msg: &mut dyn FnMut(&Msg<'_>) -> Result<(), LogError>,
+    ) -> Result<Option<String>, LogError> {
+        let limit = self.bytes.len().max(RECORD_LIMIT);
+        let mut reader = LinearReader::new_with_options(
+            LinearReaderOptions::default().with_skip_end_magic(true).with_record_length_limit(limit),
+        );
+        let mut rest: &[u8] = &self.bytes;
+        let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
+        let mut channels: HashMap<u16, ChannelInfo> = HashMap::new();
+        while let Some(event) = reader.next_event() {
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let n = need.min(rest.len());
+                    if n == 0 {
+                        return Ok(Some("the file ends in the middle of a record".into()));
+                    }
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    rest = &rest[n..];
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => match parse_record(opcode, data) {
+                    Ok(Record::Schema { header, data }) => {
+                        schemas.entry(header.id).or_insert((header.name, header.encoding, data.into_owned()));
+                    }
+                    Ok(Record::Channel(c)) => {
+                        if channels.contains_key(&c.id) {
+                            continue;
+                        }
+                        let (name, encoding, schema) = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                        let info = ChannelInfo {
+                            id: c.id,
+                            topic: c.topic,
+                            schema_name: name,
+                            schema_encoding: encoding,
+                            message_encoding: c.message_encoding,
+                            schema,
+                            count: 0,
+                            first_ns: None,
+                            last_ns: None,
+                        };
+                        on_channel(&info);
+                        channels.insert(c.id, info);
+                    }
+                    Ok(Record::Message { header, data }) => {
+                        let Some(c) = channels.get(&header.channel_id) else {
+                            return Ok(Some(format!("a message on unknown channel {}", header.channel_id)));
+                        };
+                        on_msg(&Msg {
+                            channel_id: header.channel_id,
+                            topic: &c.topic,
+                            log_time: header.log_time,
+                            publish_time: header.publish_time,
+                            sequence: header.sequence,
+                            data: &data,
+                        })?;
+                    }
+                    Ok(Record::DataEnd(_)) | Ok(Record::Footer(_)) => return Ok(None),
+                    Ok(_) => {}
+                    Err(e) => return Ok(Some(e.to_string())),
+                },
+                Err(e) => return Ok(Some(e.to_string())),
+            }
+        }
+        Ok(None)
+    }
+
     /// Calls `f` for every message in file order (log time increases per channel). Returns
     /// `None` after the whole file, or `Some(why)` when reading stopped early (a truncated
     /// file: everything before is delivered).
@@ -89,62 +166,45 @@ impl LogFile {
         &self,
         mut f: impl FnMut(&Msg<'_>) -> Result<(), LogError>,
     ) -> Result<Option<String>, LogError> {
-        let stream =
-            MessageStream::new_with_options(&self.bytes, Options::IgnoreEndMagic.into()).map_err(|e| self.err(e))?;
-        for m in stream {
-            match m {
-                Ok(m) => f(&Msg {
-                    channel_id: m.channel.id,
-                    topic: &m.channel.topic,
-                    log_time: m.log_time,
-                    publish_time: m.publish_time,
-                    sequence: m.sequence,
-                    data: &m.data,
-                })?,
-                Err(e) => return Ok(Some(e.to_string())),
-            }
-        }
-        Ok(None)
+        self.walk(&mut |_| {}, &mut f)
     }
 
     /// Every channel with its message count and time range (from reading every message).
     pub fn channels(&self) -> Result<(Vec<ChannelInfo>, Option<String>), LogError> {
         let mut by_id: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
-        fn add(by_id: &mut BTreeMap<u16, ChannelInfo>, c: &mcap::Channel<'_>) {
-            by_id.entry(c.id).or_insert_with(|| ChannelInfo {
-                id: c.id,
-                topic: c.topic.clone(),
-                schema_name: c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
-                schema_encoding: c.schema.as_ref().map(|s| s.encoding.clone()).unwrap_or_default(),
-                message_encoding: c.message_encoding.clone(),
-                schema: c.schema.as_ref().map(|s| s.data.to_vec()).unwrap_or_default(),
-                count: 0,
-                first_ns: None,
-                last_ns: None,
-            });
+        let mut seen: Vec<ChannelInfo> = Vec::new();
+        let mut counts: BTreeMap<u16, (u64, u64, u64)> = BTreeMap::new();
+        let stop = self.walk(&mut |c| seen.push(c.clone()), &mut |m| {
+            let e = counts.entry(m.channel_id).or_insert((0, u64::MAX, 0));
+            e.0 += 1;
+            e.1 = e.1.min(m.log_time);
+            e.2 = e.2.max(m.log_time);
+            Ok(())
+        })?;
+        for c in seen {
+            by_id.entry(c.id).or_insert(c);
         }
+        // Channels only in the summary (none in practice: rexy writes channels before messages).
         if let Some(s) = self.summary() {
             for c in s.channels.values() {
-                add(&mut by_id, c);
+                by_id.entry(c.id).or_insert_with(|| ChannelInfo {
+                    id: c.id,
+                    topic: c.topic.clone(),
+                    schema_name: c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
+                    schema_encoding: c.schema.as_ref().map(|s| s.encoding.clone()).unwrap_or_default(),
+                    message_encoding: c.message_encoding.clone(),
+                    schema: c.schema.as_ref().map(|s| s.data.to_vec()).unwrap_or_default(),
+                    count: 0,
+                    first_ns: None,
+                    last_ns: None,
+                });
             }
         }
-        let stream =
-            MessageStream::new_with_options(&self.bytes, Options::IgnoreEndMagic.into()).map_err(|e| self.err(e))?;
-        let mut stop = None;
-        for m in stream {
-            match m {
-                Ok(m) => {
-                    add(&mut by_id, &m.channel);
-                    if let Some(c) = by_id.get_mut(&m.channel.id) {
-                        c.count += 1;
-                        c.first_ns = Some(c.first_ns.map_or(m.log_time, |t| t.min(m.log_time)));
-                        c.last_ns = Some(c.last_ns.map_or(m.log_time, |t| t.max(m.log_time)));
-                    }
-                }
-                Err(e) => {
-                    stop = Some(e.to_string());
-                    break;
-                }
+        for (id, (n, first, last)) in counts {
+            if let Some(c) = by_id.get_mut(&id) {
+                c.count = n;
+                c.first_ns = Some(first);
+                c.last_ns = Some(last);
             }
         }
         let mut v: Vec<ChannelInfo> = by_id.into_values().collect();
@@ -156,7 +216,7 @@ impl LogFile {
     fn scan(&self) -> (Vec<MetadataRecord>, Vec<RecordedFile>) {
         let mut meta = Vec::new();
         let mut files = Vec::new();
-        let Ok(reader) = LinearReader::new_with_options(&self.bytes, Options::IgnoreEndMagic.into()) else {
+        let Ok(reader) = RecordReader::new_with_options(&self.bytes, Options::IgnoreEndMagic.into()) else {
             return (meta, files);
         };
         for r in reader {

@@ -88,6 +88,8 @@ def test_rerun_reports_the_first_difference(demo):
         (["plot", "{log}", "/fast/INTEG_x.nope", "--out", "{tmp}/x.png"], "no such field"),
         (["plot", "{log}", "nope", "--out", "{tmp}/x.png"], "TOPIC.FIELD"),
         (["plot", "{log}", "/fast/INTEG_x.y", "--out", "{tmp}/x.jpg"], ".png or .svg"),
+        (["plot", "{log}", "/fast/INTEG_x.y", "--out", "{tmp}/x.png", "--width", "0"], "16 to 20000"),
+        (["plot", "{log}", "/fast/INTEG_x.y", "--out", "{tmp}/x.png", "--from", "2", "--to", "1"], "before the end"),
         (["rerun", "{log}", "--set", "fast.CNR_u"], "TASK.BLOCK.PARAM=VALUE"),
         (["rerun", "{log}", "--set", "fast.nope.k=1"], "no block `nope`"),
         (["rerun", "{log}", "--set", "fast.CNR_u.ycn=\"x\""], "does not load"),

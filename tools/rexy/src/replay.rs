@@ -41,6 +41,7 @@ pub struct ReplayArgs {
 enum ReplayCmd {
     /// Channels with message counts and time ranges, the run's statistics, recorded files.
     Info {
+        /// The MCAP log (written by `rexy run --log`).
         log: PathBuf,
         /// Print one JSON object instead of text.
         #[arg(long)]
@@ -48,6 +49,7 @@ enum ReplayCmd {
     },
     /// Print one topic as JSON lines: {"log_time": NS, "message": {...}}.
     Print {
+        /// The MCAP log (written by `rexy run --log`).
         log: PathBuf,
         /// The topic, e.g. /fast/JOG (see `rexy replay info`).
         topic: String,
@@ -57,6 +59,7 @@ enum ReplayCmd {
     },
     /// Export topics to CSV, one file per topic (columns log_time_ns, then Q[0], T_eb[0][3], ...).
     Export {
+        /// The MCAP log (written by `rexy run --log`).
         log: PathBuf,
         /// The folder to write into (created if needed).
         #[arg(long, value_name = "DIR")]
@@ -67,6 +70,7 @@ enum ReplayCmd {
     },
     /// Plot fields against time to PNG or SVG (by the output's extension).
     Plot {
+        /// The MCAP log (written by `rexy run --log`).
         log: PathBuf,
         /// Fields as TOPIC.FIELD: /fast/JOG.Q[0], /fast/JOG.Q (every element), /slow/crit.W.
         #[arg(required = true)]
@@ -91,6 +95,7 @@ enum ReplayCmd {
     /// Re-run the diagram stored in the log in simulated time and compare every signal bit for
     /// bit. Exit 0 when identical, 1 with the first difference (topic, field, time).
     Rerun {
+        /// The MCAP log (written by `rexy run --log`).
         log: PathBuf,
         /// Change a parameter before re-running: TASK.BLOCK.PARAM=VALUE (VALUE in TOML syntax).
         #[arg(long = "set", value_name = "TASK.BLOCK.PARAM=VALUE")]
@@ -386,6 +391,14 @@ fn plot(
     size: (u32, u32),
     title: Option<String>,
 ) -> anyhow::Result<ExitCode> {
+    if !(16..=20_000).contains(&size.0) || !(16..=20_000).contains(&size.1) {
+        return Err(invalid(format!("--width {} --height {}: give sizes from 16 to 20000 pixels", size.0, size.1)));
+    }
+    if let (Some(f), Some(t)) = (from, to)
+        && !(f < t)
+    {
+        return Err(invalid(format!("--from {f} --to {t}: the start must come before the end")));
+    }
     let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     if !matches!(ext.as_deref(), Some("png" | "svg")) {
         return Err(invalid(format!("--out {}: give a .png or .svg file", out.display())));

@@ -395,7 +395,7 @@ fn plot(
         return Err(invalid(format!("--width {} --height {}: give sizes from 16 to 20000 pixels", size.0, size.1)));
     }
     if let (Some(f), Some(t)) = (from, to)
-        && !(f < t)
+        && (f >= t || f.is_nan() || t.is_nan())
     {
         return Err(invalid(format!("--from {f} --to {t}: the start must come before the end")));
     }

@@ -135,3 +135,20 @@ def test_damaged_logs_never_panic(demo, tmp_path):
         for cmd in (["info"], ["export", "--out", str(tmp_path / "x")], ["plot", "/fast/INTEG_x.y", "--out", str(tmp_path / "x.svg")], ["rerun"]):
             r = rexy("replay", cmd[0], str(bad), *cmd[1:])
             assert r.returncode in (0, 1, 2) and "panicked" not in r.stderr, (i, cmd, r.returncode, r.stderr[-500:])
+
+
+def test_rerun_of_a_jog_diagram(tmp_path):
+    """A shipped jogging diagram (JOG at 1 kHz, robot files loaded from CSV) re-runs bit for bit
+    from its log alone; a changed home pose is reported at its first difference."""
+    diagram = ROOT / "diagrams" / "jog_iiwa.toml"
+    if not diagram.exists():
+        pytest.skip("no jog_iiwa.toml")
+    log = tmp_path / "iiwa.mcap"
+    r = subprocess.run([REXY, "run", diagram.name, "--sim", "--duration", "1.5", "--log", str(log), "--quiet"],
+                       cwd=diagram.parent, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = rexy("replay", "rerun", str(log))
+    assert r.returncode == 0 and "identical bit for bit" in r.stdout, r.stdout + r.stderr
+    r = rexy("replay", "rerun", str(log), "--set", "jog.CNV_home.vcn=[0.1, 0.2, 0, -1, 0, 1, 0]")
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "/jog/CNV_home field yVec[0]: original 0.0, re-run 0.1" in r.stdout, r.stdout

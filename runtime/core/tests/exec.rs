@@ -171,7 +171,7 @@ fn a_stop_request_ends_the_run_cleanly() {
         std::thread::sleep(std::time::Duration::from_millis(150));
         s2.store(true, Ordering::SeqCst);
     });
-    let opts = RunOptions { duration_ns: None, stop: Some(stop), realtime: false };
+    let opts = RunOptions { duration_ns: None, stop: Some(stop), ..Default::default() };
     let stats = run_realtime(load(TWO_TASKS), &opts, None).unwrap();
     t.join().unwrap();
     assert!(stats.tasks[0].ticks > 50 && stats.tasks[0].ticks < 2000, "{:?}", stats.tasks[0]);

@@ -68,8 +68,13 @@ fn ms(ns: u64) -> String {
 }
 
 /// Opens the MCAP recorder for `--log`.
-fn open_recorder(path: &Path, plan: &Plan, sim: bool) -> anyhow::Result<Box<dyn RunRecorder>> {
-    let opts = if sim { rexy_log::LogOptions::sim() } else { rexy_log::LogOptions::realtime() };
+/// `start_wall_ns`: the wall-clock instant of nominal time 0 of a real-time run.
+fn open_recorder(path: &Path, plan: &Plan, sim: bool, start_wall_ns: u64) -> anyhow::Result<Box<dyn RunRecorder>> {
+    let opts = if sim {
+        rexy_log::LogOptions::sim()
+    } else {
+        rexy_log::LogOptions { start_wall_ns: Some(start_wall_ns), ..rexy_log::LogOptions::realtime() }
+    };
     let rec = rexy_log::McapRecorder::create_with(path, plan, &opts).map_err(|e| invalid(e.to_string()))?;
     Ok(Box::new(rec))
 }
@@ -90,11 +95,13 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone()).context("installing signal handlers")?;
         signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
     }
+    // Real time starts a little after set-up, on a wall-clock instant the log shares.
+    let start_wall_ns = rexy_runtime::exec::clock::wall_ns() + 50_000_000;
     let recorder = match &a.log {
-        Some(p) => Some(open_recorder(p, &plan, a.sim)?),
+        Some(p) => Some(open_recorder(p, &plan, a.sim, start_wall_ns)?),
         None => None,
     };
-    let opts = RunOptions { duration_ns, stop: Some(stop), realtime: !a.no_rt };
+    let opts = RunOptions { duration_ns, stop: Some(stop), realtime: !a.no_rt, start_wall_ns: (!a.sim).then_some(start_wall_ns) };
     let stats = if a.sim {
         let total = duration_ns.unwrap_or(0);
         let bar = if a.quiet || total < 10_000_000_000 { ProgressBar::hidden() } else { ProgressBar::new(total) };
@@ -134,19 +141,19 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn print_stats(stats: &RunStats) {
-    println!(
+    outln!(
         "{} run: {:.3} s nominal in {:.3} s wall ({:.0}x real time)",
         stats.mode,
         stats.nominal_ns as f64 * 1e-9,
         stats.wall_ns as f64 * 1e-9,
         stats.nominal_ns as f64 / (stats.wall_ns.max(1) as f64)
     );
-    println!(
+    outln!(
         "{:<12} {:>10} {:>9} {:>9}  {:>30}  {:>30}",
         "task", "period", "ticks", "overruns", "lateness p50 / p99 / max", "exec p50 / p99 / max"
     );
     for t in &stats.tasks {
-        println!(
+        outln!(
             "{:<12} {:>10} {:>9} {:>9}  {:>30}  {:>30}",
             t.name,
             ms(t.period_ns),
@@ -160,7 +167,7 @@ fn print_stats(stats: &RunStats) {
 
 pub fn check(a: CheckArgs) -> anyhow::Result<ExitCode> {
     let plan = load(&a.diagram)?;
-    print!("{}", describe(&plan));
+    out!("{}", describe(&plan));
     Ok(ExitCode::SUCCESS)
 }
 
@@ -209,11 +216,11 @@ pub fn describe(plan: &Plan) -> String {
 pub fn blocks(a: BlocksArgs) -> anyhow::Result<ExitCode> {
     let registry = crate::registry::all();
     if a.markdown {
-        print!("{}", rexy_runtime::docs::reference_markdown(&registry));
+        out!("{}", rexy_runtime::docs::reference_markdown(&registry));
         return Ok(ExitCode::SUCCESS);
     }
     match a.type_name {
-        None => print!("{}", rexy_runtime::docs::block_list(&registry)),
+        None => out!("{}", rexy_runtime::docs::block_list(&registry)),
         Some(t) => {
             let (spec, origin) = match t.as_str() {
                 "Inport" => (&rexy_runtime::handoff::INPORT_SPEC, "rexy-runtime"),
@@ -226,7 +233,7 @@ pub fn blocks(a: BlocksArgs) -> anyhow::Result<ExitCode> {
                     }
                 },
             };
-            print!("{}", rexy_runtime::docs::block_markdown(spec, origin));
+            out!("{}", rexy_runtime::docs::block_markdown(spec, origin));
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -4,6 +4,27 @@
 //! `fk`, `ik` and `bench` in [`robot_cmds`], `replay` in [`replay`]. Every module returns
 //! `anyhow::Result`; an error wrapping [`Invalid`] exits 2 (bad input), any other exits 1.
 
+/// `println!` that ignores a closed standard output (`rexy replay info LOG | head`) instead of
+/// panicking. Defined before the modules so that all of them can use it.
+macro_rules! outln {
+    () => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout());
+    }};
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` that ignores a closed standard output.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 mod diagram_cmds;
 mod registry;
 mod replay;

@@ -20,17 +20,6 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// `println!` that ignores a closed standard output (`rexy replay info LOG | head`), instead of
-/// panicking.
-macro_rules! outln {
-    () => {{
-        let _ = writeln!(std::io::stdout());
-    }};
-    ($($arg:tt)*) => {{
-        let _ = writeln!(std::io::stdout(), $($arg)*);
-    }};
-}
-
 #[derive(Args)]
 pub struct ReplayArgs {
     #[command(subcommand)]

@@ -23,6 +23,9 @@ pub struct RunOptions {
     pub stop: Option<Arc<AtomicBool>>,
     /// Real time only: ask for SCHED_FIFO priorities and `mlockall`.
     pub realtime: bool,
+    /// Real time only: the wall-clock instant (ns since the Unix epoch) of nominal time 0, so
+    /// that a recorder can stamp ticks with it. In the past or `None`: start right away.
+    pub start_wall_ns: Option<u64>,
 }
 
 #[derive(Debug, thiserror::Error)]

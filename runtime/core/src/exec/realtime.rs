@@ -9,7 +9,7 @@
 //! - A stop request (SIGINT, SIGTERM, `RunOptions::stop`) is seen within 50 ms; every block's
 //!   `exit` runs before the thread ends.
 
-use super::clock::{now_ns, sleep_until_ns};
+use super::clock::{now_ns, sleep_until_ns, wall_ns};
 use super::task::TaskRunner;
 use super::{ExecError, RunOptions};
 use crate::diagram::Plan;
@@ -31,8 +31,13 @@ pub fn run_realtime(plan: Plan, opts: &RunOptions, mut recorder: Option<Box<dyn 
     let stop = opts.stop.clone().unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
     let duration = opts.duration_ns.unwrap_or(u64::MAX);
     let runners: Vec<TaskRunner> = TaskRunner::all(plan.tasks, recorder.as_deref_mut());
-    // Everything is built: start all grids from one instant a little in the future.
-    let start = now_ns() + 2_000_000;
+    // Everything is built: start all grids from one instant, a little in the future (or the
+    // monotonic instant matching the requested wall-clock start).
+    let now = now_ns();
+    let start = match opts.start_wall_ns {
+        Some(w) => now + w.saturating_sub(wall_ns()),
+        None => now + 2_000_000,
+    };
     let mut handles = Vec::new();
     for runner in runners {
         let stop = stop.clone();

@@ -488,7 +488,7 @@ where
     let pad = ((y1 - y0) * 0.05).max(1e-9);
     let (y0, y1) = (y0 - pad, y1 + pad);
     let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
+        .caption(title, ("monospace", 20))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(70)
@@ -521,6 +521,8 @@ where
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
+        // DejaVu Sans loses glyphs with a negative left bearing (j, J) in the bitmap backend.
+        .label_font(("monospace", 13))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()

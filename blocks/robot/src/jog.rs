@@ -418,7 +418,11 @@ impl<const N: usize> JogCore<N> {
         } else if inp.enable && !inp.int_stop && ie == err::NONE {
             let mut qn = self.q + self.out.dq * period_s;
             if self.params.check_joints_limit {
-                qn = qn.sup(&self.qmin).inf(&self.qmax);
+                // Into the limits, or, for a joint that started outside them (Q_init), no
+                // further out: clamping it onto the limit would be a jump of any size.
+                let lo = self.qmin.inf(&self.q);
+                let hi = self.qmax.sup(&self.q);
+                qn = qn.sup(&lo).inf(&hi);
             }
             if qn.iter().all(|v| v.is_finite()) {
                 self.q = qn;

@@ -8,18 +8,7 @@ use rexy_robot::jog::{AnyJog, JogCore, JogInput, JogMode, JogParams, Status, err
 use rexy_runtime::testing::Harness;
 use rexy_runtime::{ParamValue, Value};
 
-fn input<'a>(dx: &'a [f64]) -> JogInput<'a> {
-    JogInput {
-        q_init: &[],
-        dx,
-        enable: true,
-        reset: false,
-        critfcn_w: 0.0,
-        dw_dq: &[],
-        int_stop: false,
-        p: &[],
-    }
-}
+use common::input;
 
 #[test]
 fn min_norm_equals_svd_pseudo_inverse_in_every_mode() {
@@ -409,4 +398,46 @@ fn jog_block_rejects_bad_parameters_and_files() {
     );
     let e = Harness::new::<rexy_robot::Jog>(&p, 0.001).err().unwrap();
     assert!(e.to_string().contains("cannot read"), "{e}");
+}
+
+/// A `Q_init` outside the joint limits (a robot switched on past a soft limit) must not make
+/// `Q` jump onto the limit in one sample: that would be an arbitrarily large joint velocity.
+/// The joint may only move back inside, at most `dqmax · Ts` per sample, never further out.
+#[test]
+fn q_init_outside_the_limits_never_jumps() {
+    let robot = common::shipped("iiwa7");
+    let mut jog = JogCore::<7>::new(&robot, JogParams::default()).unwrap();
+    let (qmax, dqmax) = (jog.qmax, jog.dqmax);
+    let q_init = [0.1, 0.4, 0.0, qmax[3] + 0.5, 0.2, -0.5, 0.1];
+    let ts = 0.01;
+    let mut prev: Option<SVector<f64, 7>> = None;
+    for k in 0..400 {
+        // Push joint 4 outwards for a while, then back inwards.
+        let mut j = SMatrix::<f64, 6, 7>::zeros();
+        jog.kin.fk_jac(jog.q(), &mut j);
+        let sign = if k < 100 { 1.0 } else { -1.0 };
+        let twist: Vec<f64> = (j.column(3) * sign).iter().copied().collect();
+        let inp = JogInput {
+            q_init: &q_init,
+            ..input(&twist)
+        };
+        let o = *jog.step(&inp, ts);
+        if let Some(p) = prev {
+            for i in 0..7 {
+                let step = (o.q[i] - p[i]).abs();
+                assert!(
+                    step <= dqmax[i] * ts * (1.0 + 1e-12),
+                    "sample {k}, joint {}: Q moved {step} in one sample (limit {})",
+                    i + 1,
+                    dqmax[i] * ts
+                );
+            }
+            assert!(o.q[3] <= p[3].max(qmax[3]), "joint 4 moved further out");
+        }
+        prev = Some(o.q);
+    }
+    assert!(
+        jog.q()[3] <= qmax[3],
+        "commanded back, joint 4 is inside again"
+    );
 }

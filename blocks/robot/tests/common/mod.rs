@@ -19,3 +19,17 @@ pub fn shipped(name: &str) -> Robot {
     )
     .unwrap()
 }
+
+/// A JOG sample with command `dx`, enabled, every other input empty (zero).
+pub fn input<'a>(dx: &'a [f64]) -> rexy_robot::jog::JogInput<'a> {
+    rexy_robot::jog::JogInput {
+        q_init: &[],
+        dx,
+        enable: true,
+        reset: false,
+        critfcn_w: 0.0,
+        dw_dq: &[],
+        int_stop: false,
+        p: &[],
+    }
+}

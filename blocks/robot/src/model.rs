@@ -201,12 +201,49 @@ fn read_table<'a>(path: &'a Path, text: &str) -> Result<Table<'a>, ModelError> {
                     .and_then(|r| r.find(c))
                     .map_or(from, |p| from + p);
                 from = at + c.len();
-                (c.to_string(), raw.get(..at).map_or(0, |s| s.chars().count()) + 1)
+                (
+                    c.to_string(),
+                    raw.get(..at).map_or(0, |s| s.chars().count()) + 1,
+                )
             })
             .collect();
-        match header {
-            None => header = Some((line, cells.into_iter().map(|(c, _)| c).collect())),
-            Some(_) => rows.push((line, cells)),
+        match &header {
+            None => {
+                // A column named twice would be ambiguous: which one holds the value?
+                for (k, (name, at)) in cells.iter().enumerate() {
+                    if cells[..k].iter().any(|(other, _)| other == name) {
+                        return Err(err(
+                            path,
+                            line,
+                            *at,
+                            format!(
+                                "column `{name}` appears twice in the header: rename or remove one"
+                            ),
+                        ));
+                    }
+                }
+                header = Some((line, cells.into_iter().map(|(c, _)| c).collect()))
+            }
+            Some((_, names)) => {
+                // More cells than header names: a shifted or extra value, never silently dropped.
+                if let Some((cell, at)) = cells
+                    .get(names.len())
+                    .filter(|_| cells[names.len()..].iter().any(|(c, _)| !c.is_empty()))
+                {
+                    return Err(err(
+                        path,
+                        line,
+                        *at,
+                        format!(
+                            "`{cell}`: this row has {} cells but the header names {} columns ({}): remove the extra cells or name the column",
+                            cells.len(),
+                            names.len(),
+                            names.join(", ")
+                        ),
+                    ));
+                }
+                rows.push((line, cells))
+            }
         }
     }
     let (header_line, header) =
@@ -385,8 +422,22 @@ pub fn parse_comp(path: &Path, text: &str) -> Result<Compensation, ModelError> {
     }
     let names = ["x", "y", "z", "gamma", "beta", "alpha"];
     let mut comp = Compensation::default();
+    let mut seen: [Option<usize>; 2] = [None, None];
     for (line, row) in &t.rows {
         let (frame, at) = t.cell(row, cf);
+        let slot = match frame {
+            "base" => Some(0),
+            "endEff" => Some(1),
+            _ => None,
+        };
+        if let Some(first) = slot.and_then(|k| seen[k].replace(*line)) {
+            return Err(err(
+                path,
+                *line,
+                at,
+                format!("frame `{frame}` is given twice (first on line {first}): keep one row"),
+            ));
+        }
         let mut v = [0.0; 6];
         for (k, c) in cols.iter().enumerate() {
             v[k] = t.number(*line, row, *c, names[k], Some(0.0))?;
@@ -574,6 +625,29 @@ mod tests {
         assert_eq!((e.line, e.col), (2, 1));
         let e = parse_comp(p(), "x,y,z\n").unwrap_err();
         assert!(e.msg.contains("missing column `frame`"), "{e}");
+    }
+
+    #[test]
+    fn duplicate_columns_extra_cells_and_frames_are_errors() {
+        let e = parse_dh(p(), "# c\nd,a,alpha,d\n0,0,0,1\n", None).unwrap_err();
+        assert_eq!((e.line, e.col), (2, 11), "{e}");
+        assert!(e.msg.contains("column `d` appears twice"), "{e}");
+        let e = parse_dh(p(), "d,a,alpha\n0.1,0.2,0.3,0.4\n", None).unwrap_err();
+        assert_eq!((e.line, e.col), (2, 13), "{e}");
+        assert!(e.msg.contains("4 cells but the header names 3"), "{e}");
+        // A trailing comma (an empty extra cell) is harmless.
+        assert_eq!(
+            parse_dh(p(), "d,a,alpha\n0.1,0.2,0.3,\n", None)
+                .unwrap()
+                .len(),
+            1
+        );
+        let e = parse_limits(p(), "joint,qmin,qmax\nj1,-1,1,5\n", None).unwrap_err();
+        assert_eq!((e.line, e.col), (2, 9), "{e}");
+        let text = "frame,x,y,z,gamma,beta,alpha\nbase,0,0,1,0,0,0\nendEff,0,0,0,0,0,0\nbase,0,0,2,0,0,0\n";
+        let e = parse_comp(p(), text).unwrap_err();
+        assert_eq!((e.line, e.col), (4, 1), "{e}");
+        assert!(e.msg.contains("given twice (first on line 2)"), "{e}");
     }
 
     #[test]

@@ -127,10 +127,10 @@ fn matrix_rows(t: &Frame) -> serde_json::Value {
     )
 }
 
-fn check_q(q: &[f64], n: usize, dh: &std::path::Path) -> anyhow::Result<()> {
+fn check_q(q: &[f64], n: usize, dh: &std::path::Path, what: &str) -> anyhow::Result<()> {
     if q.len() != n {
         return Err(invalid(format!(
-            "--q: {} values given, but {} has {n} joints: give one per joint",
+            "{what}: {} values given, but {} has {n} joints: give one per joint",
             q.len(),
             dh.display()
         )));
@@ -142,7 +142,7 @@ pub fn fk(a: FkArgs) -> anyhow::Result<ExitCode> {
     let robot = load(&a.dh, a.comp.as_deref(), None)?;
     let q = numbers(&a.q, "--q")?;
     let n = robot.joints();
-    check_q(&q, n, &a.dh)?;
+    check_q(&q, n, &a.dh, "--q")?;
     let kin = AnyKin::new(&robot)
         .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
     let mut jac = vec![0.0; 6 * n];
@@ -153,6 +153,14 @@ pub fn fk(a: FkArgs) -> anyhow::Result<ExitCode> {
         .map(|r| (0..n).map(|c| jac[c * 6 + r]).collect())
         .collect();
     let x = rexy_robot::jog::pose_of(&t);
+    let m = t.to_matrix();
+    if !(m.iter().chain(&jac).chain(&x).all(|v| v.is_finite())) {
+        // JSON has no inf or NaN: a `null` in the output would be silently wrong.
+        return Err(invalid(format!(
+            "{}, --q: the pose or Jacobian overflows (not finite): lengths or joint values too large",
+            a.dh.display()
+        )));
+    }
     emit(&json!({"T_eb": matrix_rows(&t), "J_eb": j_rows, "X": x}))?;
     Ok(ExitCode::SUCCESS)
 }
@@ -161,7 +169,7 @@ pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
     let robot = load(&a.dh, a.comp.as_deref(), None)?;
     let q = numbers(&a.q, "--q")?;
     let n = robot.joints();
-    check_q(&q, n, &a.dh)?;
+    check_q(&q, n, &a.dh, "--q")?;
     let dx = numbers(&a.dx, "--dx")?;
     if !(1..=6).contains(&a.ctrl_dofs) {
         return Err(invalid(format!(
@@ -208,6 +216,12 @@ pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
     let (dq, _) = jog
         .min_norm(&q, &dx, &p)
         .ok_or_else(|| invalid("--q: wrong number of values"))?;
+    if !dq.iter().all(|v| v.is_finite()) {
+        return Err(invalid(format!(
+            "{}, --q, --dx: the joint velocity overflows (not finite): values too large",
+            a.dh.display()
+        )));
+    }
     emit(&json!({ "dQ": dq }))?;
     Ok(ExitCode::SUCCESS)
 }
@@ -263,7 +277,7 @@ fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
     let q0: Vec<f64> = match &a.q0 {
         Some(text) => {
             let q = numbers(text, "--q0")?;
-            check_q(&q, n, &a.dh)?;
+            check_q(&q, n, &a.dh, "--q0")?;
             q
         }
         None => (0..n)

@@ -100,3 +100,29 @@ fn bad_input_exits_2_naming_file_line_and_column() {
     let out = rexy().args(["ik", "--dh"]).arg(d.join("dh.csv")).args(["--q", "0,0,0,0,0,0", "--dx", "1,2", "--mode", "sideways"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// Numbers finite on their own whose pose overflows: JSON has no inf/NaN, so printing them
+/// would give `null`s with exit 0. They are bad input: exit 2 with a message naming the file.
+#[test]
+fn fk_and_ik_reject_overflowing_results() {
+    let dh = tmp("huge.csv", "d,a,alpha\n1e308,1e308,0\n1e308,1e308,0\n");
+    for args in [
+        vec!["fk", "--q", "1e308,1e308"],
+        vec!["ik", "--q", "1e308,1e308", "--dx", "1,1", "--ctrl-dofs", "2"],
+    ] {
+        let out = rexy().args(&args).arg("--dh").arg(&dh).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.starts_with("error: ") && err.contains("huge.csv"), "{err}");
+        assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
+    }
+}
+
+#[test]
+fn bench_q0_count_error_names_q0() {
+    let dh = tmp("planar3.csv", "d,a,alpha\n0,0.7,0\n0,0.4,0\n");
+    let out = rexy().args(["bench", "jog", "--ctrl-dofs", "2", "--q0", "1,2,3", "--dh"]).arg(&dh).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.starts_with("error: --q0: 3 values given"), "{err}");
+}

@@ -3,9 +3,12 @@
 //! commands, with and without the null-space optimisation. Every step is checked:
 //! `|dQ_i| <= dqmax_i`, `q` inside `[qmin, qmax]`, no NaN, the controlled end-effector velocity
 //! equal to `factor · dX` (parallel, scaled) while moving, and the null-space term moving no
-//! controlled DoF. 512 cases x 200 steps = 102,400 steps.
+//! controlled DoF (checked against an independent SVD pseudo-inverse too), `Q + dQ Ts` inside
+//! the limits without the integrator's clamp having to act (no joint passes its limit within a
+//! tick), and never deeper into a singularity (see [`run`] for the formulation).
+//! 512 cases x 200 steps = 102,400 steps.
 
-use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector6};
+use nalgebra::{DMatrix, Matrix3, Matrix6, SMatrix, SVector, Vector6};
 use proptest::prelude::*;
 use rexy_robot::jog::{JogCore, JogInput, JogMode, JogParams, Status};
 use rexy_robot::model::{Compensation, DhRow, JointType, Limit, Pose, Robot};
@@ -26,6 +29,8 @@ struct Case {
     dls: bool,
     gain: f64,
     commands: Vec<[f64; 6]>,
+    /// `factor_min`: drawn over a wide range so the stop region is visited often.
+    factor_min: f64,
 }
 
 fn joint() -> impl Strategy<Value = (DhRow, Limit, f64)> {
@@ -98,11 +103,24 @@ fn case() -> impl Strategy<Value = Case> {
                 0.0..2.0f64,
                 prop::collection::vec(prop::array::uniform6(-1.0..1.0f64), 4),
                 prop::array::uniform4(0.01..2.0f64),
-                prop::bool::weighted(0.2),
+                (prop::bool::weighted(0.2), 0.02..0.6f64),
             )
         })
         .prop_map(
-            |(joints, base, end_eff, m, mode, p32, p4, optimize, gain, mut commands, mags, dls)| {
+            |(
+                joints,
+                base,
+                end_eff,
+                m,
+                mode,
+                p32,
+                p4,
+                optimize,
+                gain,
+                mut commands,
+                mags,
+                (dls, factor_min),
+            )| {
                 let mut p = [0.0; 36];
                 for (k, v) in p32.iter().chain(p4.iter()).enumerate() {
                     p[k] = *v;
@@ -129,6 +147,7 @@ fn case() -> impl Strategy<Value = Case> {
                     dls,
                     gain,
                     commands,
+                    factor_min,
                 }
             },
         )
@@ -142,14 +161,27 @@ fn skew_free_rotation(mode: JogMode, r: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3
     }
 }
 
-/// Runs a case for `N` joints; returns the number of steps that moved.
-fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
+/// Runs a case for `N` joints; returns the number of steps that moved and the number of
+/// steps that moved inside the singularity-stop region.
+///
+/// "Never deeper into a singularity" is checked on the quantity the stop is defined on: the
+/// factor `k_s = min(1, min_i dqmax_i / |(J+ dX)_i|)` for the command being executed. A step
+/// whose `k_s` is below `factor_min` (or that is latched, status `SingularityStop` /
+/// `SingularityLeaving`) either does not move the robot at all, or moves it to a
+/// configuration where `k_s` for the same command is not smaller (it is leaving). Pure
+/// manipulability or the smallest singular value would be the wrong measure: a command can
+/// legitimately leave a singularity (its `k_s` grows) along a path where `sigma_min` of the
+/// full controlled Jacobian shrinks in an unrelated direction, and what the operator must
+/// never get is an ever larger joint velocity for the command they keep giving. Steps where
+/// the command changes are not compared (the factor is then that of another command).
+fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
     let params = JogParams {
         ctrl_dofs: c.m,
         mode: c.mode,
         optimize: c.optimize,
         dq_max: 1.0,
         dls_lambda: if c.dls { 0.05 } else { 0.0 },
+        factor_min: c.factor_min,
         ..JogParams::default()
     };
     let mut jog = JogCore::<N>::new(&c.robot, params).unwrap();
@@ -157,6 +189,9 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
     jog.set_q(&SVector::from_column_slice(&c.q0));
     let pm = Matrix6::from_column_slice(&c.p);
     let mut moved = 0;
+    let mut moved_in_stop_region = 0;
+    // The previous step's command, factor and whether it moved inside the stop region.
+    let mut prev: Option<([f64; 6], f64, bool)> = None;
     for step in 0..STEPS {
         let q = *jog.q();
         // Eq. (10) gradient, as critFcn computes it, times a gain.
@@ -202,7 +237,49 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
                 qmin[i],
                 qmax[i]
             );
+            // The integrator clamps Q into the limits, so the check above alone would pass
+            // even if dQ overshot them; the next Q must be inside without that clamp.
+            let next = o.q[i] + o.dq[i] * TS;
+            let tol = 1e-12 * o.q[i].abs().max(1.0);
+            prop_assert!(
+                next >= qmin[i] - tol && next <= qmax[i] + tol,
+                "joint {i}: q + dq Ts = {next} would pass [{}, {}] within the tick",
+                qmin[i],
+                qmax[i]
+            );
         }
+        // Never deeper into a singularity.
+        if let Some((prev_cmd, prev_k, prev_moved_in_region)) = prev {
+            if prev_moved_in_region && prev_cmd == cmd {
+                prop_assert!(
+                    o.factor_singularity >= prev_k,
+                    "step {step}: moved inside the stop region (k_s = {prev_k} < factor_min \
+                     {} or latched) and k_s fell to {}",
+                    c.factor_min,
+                    o.factor_singularity
+                );
+            }
+        }
+        let in_region = o.factor_singularity < c.factor_min
+            || matches!(
+                o.status,
+                Status::SingularityStop | Status::SingularityLeaving
+            );
+        let moves = o.dq.iter().any(|v| *v != 0.0);
+        if in_region && moves {
+            moved_in_stop_region += 1;
+            // Only a predicted exit moves it (the joint-limit status takes precedence when a
+            // joint lands on its limit on the way out).
+            prop_assert!(
+                matches!(
+                    o.status,
+                    Status::SingularityLeaving | Status::JointLimitReached
+                ),
+                "moves in the stop region with status {:?}",
+                o.status
+            );
+        }
+        prev = Some((cmd, o.factor_singularity, in_region && moves));
         // The controlled Jacobian at the output Q (where dQ was computed), built independently
         // of the core.
         let mut j = SMatrix::<f64, 6, N>::zeros();
@@ -226,11 +303,14 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
         if o.dq.norm() > 0.0 {
             moved += 1;
             // End-effector velocity = factor · dX (same direction), in the controlled rows
-            // (exact only without damping).
+            // (exact only without damping; the last term is rounding in J dQ itself).
             let v = jc * o.dq;
             let err = (v - dx * o.factor).norm();
             prop_assert!(
-                c.dls || err <= 1e-6 * (o.factor * dx.norm()).max(1e-9),
+                c.dls
+                    || err
+                        <= 1e-6 * (o.factor * dx.norm()).max(1e-9)
+                            + 1e-12 * jc.norm() * o.dq.norm(),
                 "step {step}: |J dQ - k dX| = {err}, k = {}, status {:?}",
                 o.factor,
                 o.status
@@ -254,19 +334,37 @@ fn run<const N: usize>(c: &Case) -> Result<usize, TestCaseError> {
                 e <= 1e-9 * g.norm().max(1.0),
                 "null-space term moves the task by {e}"
             );
+            // The same projection from an independent SVD pseudo-inverse of the m x N rows.
+            let jd = DMatrix::from_fn(c.m, N, |r, k| jc[(r, k)]);
+            let svd = jd.clone().svd(true, true);
+            let smin = svd.singular_values.min();
+            if smin > 1e-3 {
+                let pinv = svd.pseudo_inverse(1e-12).map_err(TestCaseError::fail)?;
+                let gd = DMatrix::from_column_slice(N, 1, g.as_slice());
+                let dn_ref = &gd - &pinv * (&jd * &gd);
+                let diff = (0..N)
+                    .map(|k| (dn[k] - dn_ref[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                prop_assert!(
+                    diff <= 1e-9 * g.norm().max(1.0) / smin,
+                    "null-space term differs from the SVD reference by {diff}"
+                );
+            }
         }
     }
-    Ok(moved)
+    Ok((moved, moved_in_stop_region))
 }
 
 static MOVED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 static CASES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static IN_REGION: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 512, failure_persistence: None, ..ProptestConfig::default() })]
     #[test]
     fn jog_is_safe_on_random_robots(c in case()) {
-        let moved = match c.robot.joints() {
+        let (moved, in_region) = match c.robot.joints() {
             3 => run::<3>(&c)?,
             4 => run::<4>(&c)?,
             5 => run::<5>(&c)?,
@@ -278,8 +376,9 @@ proptest! {
         };
         let total = MOVED.fetch_add(moved, std::sync::atomic::Ordering::Relaxed) + moved;
         let cases = CASES.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        let region = IN_REGION.fetch_add(in_region, std::sync::atomic::Ordering::Relaxed) + in_region;
         if std::env::var_os("JOG_PROP_STATS").is_some() {
-            eprintln!("case {cases}: n={} m={} {:?} opt={} moved {moved}/{STEPS}; total moved {total}", c.robot.joints(), c.m, c.mode, c.optimize);
+            eprintln!("case {cases}: n={} m={} {:?} opt={} moved {moved}/{STEPS} ({in_region} leaving a stop); total moved {total}, leaving {region}", c.robot.joints(), c.m, c.mode, c.optimize);
         }
     }
 }

@@ -2,22 +2,12 @@
 //! of FK on every shipped robot (prismatic joints, nine joints, compensation), and a hand-written
 //! 2-link planar arm whose pose and Jacobian are known in closed form.
 
+mod common;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use rexy_robot::kin::{AnyKin, Frame, Kin};
-use rexy_robot::model::{self, Compensation, DhRow, JointType, Pose, Robot};
-use std::path::Path;
+use rexy_robot::model::{Compensation, DhRow, JointType, Pose, Robot};
 
-fn shipped(name: &str) -> Robot {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../diagrams/robots")
-        .join(name);
-    model::load(
-        &dir.join("dh.csv"),
-        Some(&dir.join("comp.csv")),
-        Some(&dir.join("limits.csv")),
-    )
-    .unwrap()
-}
+use common::shipped;
 
 pub const ROBOTS: &[&str] = &[
     "industrial6",

@@ -3,22 +3,11 @@
 
 mod common;
 use nalgebra::{SMatrix, SVector};
-use rexy_robot::jog::{JogCore, JogInput, JogParams, Status};
+use rexy_robot::jog::{JogCore, JogParams, Status};
 
 const TS: f64 = 0.002;
 
-fn input<'a>(dx: &'a [f64]) -> JogInput<'a> {
-    JogInput {
-        q_init: &[],
-        dx,
-        enable: true,
-        reset: false,
-        critfcn_w: 0.0,
-        dw_dq: &[],
-        int_stop: false,
-        p: &[],
-    }
-}
+use common::input;
 
 #[test]
 fn wrist_singularity_stop_leave_and_never_deeper() {
@@ -101,7 +90,11 @@ fn wrist_singularity_stop_leave_and_never_deeper() {
 #[test]
 fn hysteresis_keeps_the_stop_latched_just_above_the_threshold() {
     let robot = common::shipped("industrial6");
-    let params = JogParams { factor_min: 0.1, factor_hysteresis: 0.5, ..JogParams::default() };
+    let params = JogParams {
+        factor_min: 0.1,
+        factor_hysteresis: 0.5,
+        ..JogParams::default()
+    };
     let mut jog = JogCore::<6>::new(&robot, params).unwrap();
     let q0 = SVector::<f64, 6>::from([0.2, -0.4, 0.3, 0.4, 0.6, -0.2]);
     jog.set_q(&q0);
@@ -133,11 +126,22 @@ fn hysteresis_keeps_the_stop_latched_just_above_the_threshold() {
     let q_band = *jog.q();
     for _ in 0..100 {
         let o = *jog.step(&input(&twist), TS);
-        assert!(o.singularity_stop, "{:?} at k_s = {}", o.status, o.factor_singularity);
+        assert!(
+            o.singularity_stop,
+            "{:?} at k_s = {}",
+            o.status, o.factor_singularity
+        );
     }
     assert_eq!(*jog.q(), q_band);
     // Without hysteresis the same manoeuvre moves again until k_s < factor_min.
-    let mut jog0 = JogCore::<6>::new(&robot, JogParams { factor_hysteresis: 0.0, ..params }).unwrap();
+    let mut jog0 = JogCore::<6>::new(
+        &robot,
+        JogParams {
+            factor_hysteresis: 0.0,
+            ..params
+        },
+    )
+    .unwrap();
     jog0.set_q(&q_band);
     let o = *jog0.step(&input(&twist), TS);
     assert!(!o.singularity_stop && o.dq.norm() > 0.0);

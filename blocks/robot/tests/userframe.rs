@@ -4,7 +4,7 @@
 
 mod common;
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3};
-use rexy_robot::jog::{JogCore, JogInput, JogMode, JogParams};
+use rexy_robot::jog::{JogCore, JogMode, JogParams};
 use rexy_robot::kin::Kin;
 use rexy_robot::userframe::{UserFrame, laser_spot};
 
@@ -130,19 +130,7 @@ fn robin1_jogs_the_spot_along_the_plane() {
     let dx = [0.02, 0.0, 0.0, 0.0, 0.0, 0.0];
     let ts = 0.001;
     for _ in 0..500 {
-        jog.step(
-            &JogInput {
-                q_init: &[],
-                dx: &dx,
-                enable: true,
-                reset: false,
-                critfcn_w: 0.0,
-                dw_dq: &[],
-                int_stop: false,
-                p: &[],
-            },
-            ts,
-        );
+        jog.step(&common::input(&dx), ts);
     }
     let s1 = spot(jog.q());
     // 499 integrated samples at 2 cm/s along x_r; y_r unchanged (Euler: second order drift).

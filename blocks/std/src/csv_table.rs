@@ -447,7 +447,10 @@ impl Block for CsvPlay {
                 let (r0, r1) = (row(i), row(i + 1));
                 for (k, o) in self.out.iter_mut().enumerate() {
                     let (y0, y1) = (self.vals[r0.start + k], self.vals[r1.start + k]);
-                    *o = y0 + (y1 - y0) * a;
+                    let dy = y1 - y0;
+                    // The difference of two finite extremes can overflow: interpolate the
+                    // weighted sum instead (same value otherwise, never inf or NaN).
+                    *o = if dy.is_finite() { y0 + dy * a } else { y0 * (1.0 - a) + y1 * a };
                 }
             }
             _ => self.out.copy_from_slice(&self.vals[row(i)]),

@@ -279,3 +279,58 @@ mod prop {
         }
     }
 }
+
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Extreme but finite values, repeated times, quotes, flags, comments and broken rows.
+    const TOKENS: &str = "(t|x|ENABLE|#|,|\n|\r|\"|0|1|-1|0.5|1e308|-1e308|inf|NaN|true|false|é| ){0,60}";
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 1000, failure_persistence: None, ..ProptestConfig::default() })]
+
+        /// Any bytes or text give a table or an error, never a panic; a table that loads plays
+        /// back (hold, linear, looped, with flags) and outputs only finite numbers.
+        #[test]
+        fn any_csv_file_loads_or_errors_and_plays_finite(
+            text in TOKENS,
+            bytes in proptest::collection::vec(any::<u8>(), 0..64),
+        ) {
+            let _ = parse(Path::new("f.csv"), &bytes);
+            let text: &'static str = Box::leak(text.into_boxed_str());
+            let configs = [
+                vec![],
+                vec![("interp", P::Str("linear".into())), ("LOOP", P::Bool(true))],
+                vec![("interp", P::Str("linear".into())), ("bcols", P::Str("ENABLE".into()))],
+            ];
+            for extra in &configs {
+                if let Ok(mut h) = play(text, extra, 0.01) {
+                    for _ in 0..30 {
+                        h.step();
+                        prop_assert!(h.vector("yVec").iter().all(|v| v.is_finite()), "{:?}: {:?}", text, h.vector("yVec"));
+                        prop_assert!(h.real("tp").is_finite());
+                    }
+                }
+            }
+            let tab = Harness::with_files::<CsvTab>(&[("filename", P::Str("t.csv".into()))], 0.01, Path::new("."), &Mem(text));
+            if let Ok(mut h) = tab {
+                h.step();
+            }
+        }
+    }
+}
+
+/// Between two finite values of opposite extremes, `y0 + (y1 - y0) a` overflows to inf (and
+/// to NaN at a = 0); the interpolation must stay finite and between them.
+#[test]
+fn linear_playback_between_extreme_values_stays_finite() {
+    let mut h = play("t,x\n0,1e308\n1,-1e308\n", &[("interp", P::Str("linear".into()))], 0.25).unwrap();
+    for k in 0..6 {
+        h.step();
+        let y = h.real("y1");
+        assert!(y.is_finite() && (-1e308..=1e308).contains(&y), "tick {k}: {y}");
+    }
+    h.step();
+    assert_eq!(h.real("y1"), -1e308, "the end of the table");
+}

@@ -402,6 +402,24 @@ mod tests {
     }
 
     #[test]
+    fn pulse_width_equal_to_period_stays_on_and_n_zero_repeats_forever() {
+        // width = period: on from `delay` on, for good.
+        let mut h = Harness::new::<Pulse>(
+            &[("period", P::Real(0.2)), ("width", P::Real(0.2)), ("delay", P::Real(0.3))],
+            0.1,
+        )
+        .unwrap();
+        let on: Vec<bool> = (0..30).map(|_| { h.step(); h.boolean("Y") }).collect();
+        assert!(on[..3].iter().all(|b| !b) && on[3..].iter().all(|b| *b), "{on:?}");
+        // n = 0 (the default): still pulsing after many periods, with the same duty cycle.
+        let mut h = Harness::new::<Pulse>(&[("period", P::Real(0.4)), ("width", P::Real(0.1))], 0.1).unwrap();
+        let on: Vec<bool> = (0..400).map(|_| { h.step(); h.boolean("Y") }).collect();
+        for (k, b) in on.iter().enumerate() {
+            assert_eq!(*b, k % 4 == 0, "tick {k}");
+        }
+    }
+
+    #[test]
     fn pulse_train_counts_and_widths() {
         let mut h = Harness::new::<Pulse>(
             &[

@@ -13,8 +13,9 @@ use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// A robot and one configuration: the arguments `fk` and `ik` share.
 #[derive(Args)]
-pub struct FkArgs {
+pub struct Config {
     /// DH table (CSV: d, a, alpha, [theta, type, joint]).
     #[arg(long)]
     pub dh: PathBuf,
@@ -27,16 +28,15 @@ pub struct FkArgs {
 }
 
 #[derive(Args)]
+pub struct FkArgs {
+    #[command(flatten)]
+    pub at: Config,
+}
+
+#[derive(Args)]
 pub struct IkArgs {
-    /// DH table (CSV).
-    #[arg(long)]
-    pub dh: PathBuf,
-    /// Base / end-effector compensation (CSV).
-    #[arg(long)]
-    pub comp: Option<PathBuf>,
-    /// Joint positions, comma-separated, one per joint.
-    #[arg(long, allow_hyphen_values = true)]
-    pub q: String,
+    #[command(flatten)]
+    pub at: Config,
     /// Commanded velocity dX, comma-separated, `--ctrl-dofs` entries (vx vy vz wx wy wz order).
     #[arg(long, allow_hyphen_values = true)]
     pub dx: String,
@@ -138,11 +138,19 @@ fn check_q(q: &[f64], n: usize, dh: &std::path::Path, what: &str) -> anyhow::Res
     Ok(())
 }
 
-pub fn fk(a: FkArgs) -> anyhow::Result<ExitCode> {
-    let robot = load(&a.dh, a.comp.as_deref(), None)?;
-    let q = numbers(&a.q, "--q")?;
-    let n = robot.joints();
-    check_q(&q, n, &a.dh, "--q")?;
+impl Config {
+    /// The robot, its joint count and the checked joint positions.
+    fn load(&self) -> anyhow::Result<(Robot, usize, Vec<f64>)> {
+        let robot = load(&self.dh, self.comp.as_deref(), None)?;
+        let q = numbers(&self.q, "--q")?;
+        let n = robot.joints();
+        check_q(&q, n, &self.dh, "--q")?;
+        Ok((robot, n, q))
+    }
+}
+
+pub fn fk(FkArgs { at: a }: FkArgs) -> anyhow::Result<ExitCode> {
+    let (robot, n, q) = a.load()?;
     let kin = AnyKin::new(&robot)
         .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
     let mut jac = vec![0.0; 6 * n];
@@ -166,10 +174,7 @@ pub fn fk(a: FkArgs) -> anyhow::Result<ExitCode> {
 }
 
 pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
-    let robot = load(&a.dh, a.comp.as_deref(), None)?;
-    let q = numbers(&a.q, "--q")?;
-    let n = robot.joints();
-    check_q(&q, n, &a.dh, "--q")?;
+    let (robot, n, q) = a.at.load()?;
     let dx = numbers(&a.dx, "--dx")?;
     if !(1..=6).contains(&a.ctrl_dofs) {
         return Err(invalid(format!(
@@ -212,14 +217,14 @@ pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
         ..JogParams::default()
     };
     let jog = AnyJog::new(&robot, params)
-        .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
+        .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.at.dh.display())))?;
     let (dq, _) = jog
         .min_norm(&q, &dx, &p)
         .ok_or_else(|| invalid("--q: wrong number of values"))?;
     if !dq.iter().all(|v| v.is_finite()) {
         return Err(invalid(format!(
             "{}, --q, --dx: the joint velocity overflows (not finite): values too large",
-            a.dh.display()
+            a.at.dh.display()
         )));
     }
     emit(&json!({ "dQ": dq }))?;

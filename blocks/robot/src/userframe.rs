@@ -40,8 +40,8 @@ impl UserFrame {
     /// A plane from its origin, normal and in-plane x direction (normalised; x made
     /// orthogonal to the normal). `None` if degenerate.
     pub fn laser_plane(o: [f64; 3], normal: [f64; 3], x: [f64; 3]) -> Option<UserFrame> {
-        let z = Vector3::from(normal).try_normalize(1e-12)?;
-        let x = Vector3::from(x);
+        let z = direction(normal)?;
+        let x = direction(x)?;
         let x = (x - z * z.dot(&x)).try_normalize(1e-12)?;
         Some(UserFrame::LaserPlane {
             o: Vector3::from(o),
@@ -53,7 +53,7 @@ impl UserFrame {
     pub fn pipe(c: [f64; 3], a: [f64; 3]) -> Option<UserFrame> {
         Some(UserFrame::Pipe {
             c: Vector3::from(c),
-            a: Vector3::from(a).try_normalize(1e-12)?,
+            a: direction(a)?,
         })
     }
 
@@ -66,6 +66,18 @@ impl UserFrame {
             UserFrame::Pipe { c, a } => pipe_p(t_eb, &c, &a),
         }
     }
+}
+
+/// The unit vector along `v`, `None` for zero or non-finite `v`. Scaled by its largest
+/// element first, so that neither `1e300` (whose squared norm overflows to a zero unit vector)
+/// nor `1e-300` (below any absolute threshold) is mistaken for degenerate.
+fn direction(v: [f64; 3]) -> Option<Vector3<f64>> {
+    let v = Vector3::from(v);
+    let scale = v.amax();
+    if !(scale.is_finite() && scale > 0.0) {
+        return None;
+    }
+    (v / scale).try_normalize(1e-12)
 }
 
 fn skew(v: &Vector3<f64>) -> Matrix3<f64> {

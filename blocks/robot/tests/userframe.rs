@@ -142,3 +142,23 @@ fn robin1_jogs_the_spot_along_the_plane() {
     );
     assert!(y.dot(&moved).abs() < 2e-4, "along y: {}", y.dot(&moved));
 }
+
+/// Directions are directions whatever their scale: `1e300` (squared norm overflows) and
+/// `1e-300` (below an absolute threshold) give the same frame as `1`; zero and non-finite
+/// vectors are degenerate.
+#[test]
+fn frame_directions_of_any_finite_scale() {
+    let unit = UserFrame::laser_plane([0.0; 3], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]).unwrap();
+    for s in [1e300, 1e-300] {
+        let f = UserFrame::laser_plane([0.0; 3], [s, s, 0.0], [0.0, 0.0, s]).unwrap();
+        assert_eq!(f, unit, "scale {s}");
+        assert_eq!(
+            UserFrame::pipe([0.0; 3], [0.0, s, 0.0]),
+            UserFrame::pipe([0.0; 3], [0.0, 1.0, 0.0]),
+            "scale {s}"
+        );
+    }
+    assert!(UserFrame::pipe([0.0; 3], [0.0; 3]).is_none());
+    assert!(UserFrame::pipe([0.0; 3], [f64::INFINITY, 0.0, 0.0]).is_none());
+    assert!(UserFrame::laser_plane([0.0; 3], [0.0, 0.0, 1.0], [0.0, 0.0, 2.0]).is_none());
+}

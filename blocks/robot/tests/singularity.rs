@@ -9,21 +9,27 @@ const TS: f64 = 0.002;
 
 use common::input;
 
+/// The 6-axis arm at a generic start `q0` and the world-frame twist that, at `q0`, turns joint
+/// 5 towards zero (the wrist singularity), to be held constant.
+fn wrist_start(params: JogParams) -> (JogCore<6>, SVector<f64, 6>, Vec<f64>) {
+    let robot = common::shipped("industrial6");
+    let mut jog = JogCore::<6>::new(&robot, params).unwrap();
+    let q0 = SVector::<f64, 6>::from([0.2, -0.4, 0.3, 0.4, 0.6, -0.2]);
+    jog.set_q(&q0);
+    let mut j = SMatrix::<f64, 6, 6>::zeros();
+    jog.kin.fk_jac(&q0, &mut j);
+    let twist: Vec<f64> = (j.column(4) * -0.3).iter().copied().collect();
+    (jog, q0, twist)
+}
+
 #[test]
 fn wrist_singularity_stop_leave_and_never_deeper() {
-    let robot = common::shipped("industrial6");
     let params = JogParams {
         factor_min: 0.1,
         dq_max: 1.0,
         ..JogParams::default()
     };
-    let mut jog = JogCore::<6>::new(&robot, params).unwrap();
-    let q0 = SVector::<f64, 6>::from([0.2, -0.4, 0.3, 0.4, 0.6, -0.2]);
-    jog.set_q(&q0);
-    // The world-frame twist that, at q0, turns joint 5 towards zero, held constant.
-    let mut j = SMatrix::<f64, 6, 6>::zeros();
-    jog.kin.fk_jac(&q0, &mut j);
-    let twist: Vec<f64> = (j.column(4) * -0.3).iter().copied().collect();
+    let (mut jog, q0, twist) = wrist_start(params);
     let mut stopped_at = None;
     let mut last_q5 = q0[4];
     let lim = jog.dqmax;
@@ -95,12 +101,7 @@ fn hysteresis_keeps_the_stop_latched_just_above_the_threshold() {
         factor_hysteresis: 0.5,
         ..JogParams::default()
     };
-    let mut jog = JogCore::<6>::new(&robot, params).unwrap();
-    let q0 = SVector::<f64, 6>::from([0.2, -0.4, 0.3, 0.4, 0.6, -0.2]);
-    jog.set_q(&q0);
-    let mut j = SMatrix::<f64, 6, 6>::zeros();
-    jog.kin.fk_jac(&q0, &mut j);
-    let twist: Vec<f64> = (j.column(4) * -0.3).iter().copied().collect();
+    let (mut jog, _, twist) = wrist_start(params);
     let back: Vec<f64> = twist.iter().map(|v| -v).collect();
     let mut stopped = false;
     for _ in 0..20_000 {

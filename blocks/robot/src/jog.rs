@@ -416,14 +416,7 @@ impl<const N: usize> JogCore<N> {
             self.latched = false;
             self.out.dq = SVector::zeros();
         } else if inp.enable && !inp.int_stop && ie == err::NONE {
-            let mut qn = self.q + self.out.dq * period_s;
-            if self.params.check_joints_limit {
-                // Into the limits, or, for a joint that started outside them (Q_init), no
-                // further out: clamping it onto the limit would be a jump of any size.
-                let lo = self.qmin.inf(&self.q);
-                let hi = self.qmax.sup(&self.q);
-                qn = qn.sup(&lo).inf(&hi);
-            }
+            let qn = self.integrate(&self.q, &self.out.dq, period_s);
             if qn.iter().all(|v| v.is_finite()) {
                 self.q = qn;
             }
@@ -469,7 +462,9 @@ impl<const N: usize> JogCore<N> {
                 self.latched = true;
             }
             if self.latched {
-                leaving = task.k_s > 0.0 && self.predicts_leaving(&q, &dx, &p, &task, period_s);
+                let step = task.dq_p * task.k_s.min(1.0);
+                leaving =
+                    task.k_s > 0.0 && self.predicts_leaving(&q, &dx, &p, &task, &step, period_s);
                 if !leaving {
                     self.out.singularity_stop = true;
                     self.out.joint = task.joint;
@@ -543,6 +538,21 @@ impl<const N: usize> JogCore<N> {
         for i in 0..N {
             dq[i] = dq[i].clamp(-self.dqmax[i], self.dqmax[i]);
         }
+        // Leaving a singularity, slowed by a joint limit: the shorter step was not the one
+        // predicted, and a shorter step along the same direction can go deeper (k_s is a
+        // minimum over joints). Predict again with the step that will really be integrated.
+        if leaving
+            && k_l < 1.0
+            && status != Status::JointLimitStop
+            && !self.predicts_leaving(&q, &dx, &p, &task, &dq, period_s)
+        {
+            let o = &mut self.out;
+            o.joints_limit_stop = [0.0; N];
+            o.singularity_stop = true;
+            o.joint = task.joint;
+            o.status = Status::SingularityStop;
+            return &self.out;
+        }
         let o = &mut self.out;
         if !dq.iter().all(|v| v.is_finite()) {
             o.ie = err::NUMERICAL;
@@ -560,16 +570,32 @@ impl<const N: usize> JogCore<N> {
         &self.out
     }
 
-    /// Does one predicted sample along the (velocity-limited) command raise the factor?
+    /// `q + dq Ts`, kept inside the joint limits when they are checked: into the limits, or,
+    /// for a joint that started outside them (`Q_init`), no further out (clamping it onto the
+    /// limit would be a jump of any size).
+    fn integrate(&self, q: &SVector<f64, N>, dq: &SVector<f64, N>, ts: f64) -> SVector<f64, N> {
+        let qn = q + dq * ts;
+        if self.params.check_joints_limit {
+            let lo = self.qmin.inf(q);
+            let hi = self.qmax.sup(q);
+            qn.sup(&lo).inf(&hi)
+        } else {
+            qn
+        }
+    }
+
+    /// Does one sample of joint velocity `dq` (integrated as the next step will) raise the
+    /// factor of the same command?
     fn predicts_leaving(
         &self,
         q: &SVector<f64, N>,
         dx: &Vector6<f64>,
         p: &Matrix6<f64>,
         task: &Task<N>,
+        dq: &SVector<f64, N>,
         ts: f64,
     ) -> bool {
-        let q_next = q + task.dq_p * (task.k_s.min(1.0) * ts);
+        let q_next = self.integrate(q, dq, ts);
         let mut t = Frame::identity();
         let next = self.task(&q_next, dx, p, &mut t);
         next.k_s > task.k_s * (1.0 + 1e-9)

@@ -251,16 +251,14 @@ fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
             );
         }
         // Never deeper into a singularity.
-        if let Some((prev_cmd, prev_k, prev_moved_in_region)) = prev {
-            if prev_moved_in_region && prev_cmd == cmd {
-                prop_assert!(
-                    o.factor_singularity >= prev_k,
-                    "step {step}: moved inside the stop region (k_s = {prev_k} < factor_min \
-                     {} or latched) and k_s fell to {}",
-                    c.factor_min,
-                    o.factor_singularity
-                );
-            }
+        if let Some((_, prev_k, true)) = prev.filter(|p| p.0 == cmd) {
+            prop_assert!(
+                o.factor_singularity >= prev_k,
+                "step {step}: moved inside the stop region (k_s = {prev_k} < factor_min \
+                 {} or latched) and k_s fell to {}",
+                c.factor_min,
+                o.factor_singularity
+            );
         }
         let in_region = o.factor_singularity < c.factor_min
             || matches!(
@@ -411,7 +409,7 @@ fn leaving_a_singularity_next_to_a_joint_limit_never_goes_deeper() {
                 DhRow {
                     d: 0.0,
                     a: 0.1391486854563994,
-                    alpha: -1.5707963267948966,
+                    alpha: -std::f64::consts::FRAC_PI_2,
                     theta: 0.0,
                     kind: JointType::Revolute,
                     label: String::new(),

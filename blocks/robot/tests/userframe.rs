@@ -4,7 +4,7 @@
 
 mod common;
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3};
-use rexy_robot::jog::{JogCore, JogInput, JogMode, JogParams};
+use rexy_robot::jog::{JogCore, JogMode, JogParams};
 use rexy_robot::kin::Kin;
 use rexy_robot::userframe::{UserFrame, laser_spot};
 
@@ -130,19 +130,7 @@ fn robin1_jogs_the_spot_along_the_plane() {
     let dx = [0.02, 0.0, 0.0, 0.0, 0.0, 0.0];
     let ts = 0.001;
     for _ in 0..500 {
-        jog.step(
-            &JogInput {
-                q_init: &[],
-                dx: &dx,
-                enable: true,
-                reset: false,
-                critfcn_w: 0.0,
-                dw_dq: &[],
-                int_stop: false,
-                p: &[],
-            },
-            ts,
-        );
+        jog.step(&common::input(&dx), ts);
     }
     let s1 = spot(jog.q());
     // 499 integrated samples at 2 cm/s along x_r; y_r unchanged (Euler: second order drift).
@@ -153,4 +141,24 @@ fn robin1_jogs_the_spot_along_the_plane() {
         x.dot(&moved)
     );
     assert!(y.dot(&moved).abs() < 2e-4, "along y: {}", y.dot(&moved));
+}
+
+/// Directions are directions whatever their scale: `1e300` (squared norm overflows) and
+/// `1e-300` (below an absolute threshold) give the same frame as `1`; zero and non-finite
+/// vectors are degenerate.
+#[test]
+fn frame_directions_of_any_finite_scale() {
+    let unit = UserFrame::laser_plane([0.0; 3], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]).unwrap();
+    for s in [1e300, 1e-300] {
+        let f = UserFrame::laser_plane([0.0; 3], [s, s, 0.0], [0.0, 0.0, s]).unwrap();
+        assert_eq!(f, unit, "scale {s}");
+        assert_eq!(
+            UserFrame::pipe([0.0; 3], [0.0, s, 0.0]),
+            UserFrame::pipe([0.0; 3], [0.0, 1.0, 0.0]),
+            "scale {s}"
+        );
+    }
+    assert!(UserFrame::pipe([0.0; 3], [0.0; 3]).is_none());
+    assert!(UserFrame::pipe([0.0; 3], [f64::INFINITY, 0.0, 0.0]).is_none());
+    assert!(UserFrame::laser_plane([0.0; 3], [0.0, 0.0, 1.0], [0.0, 0.0, 2.0]).is_none());
 }

@@ -13,8 +13,9 @@ use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// A robot and one configuration: the arguments `fk` and `ik` share.
 #[derive(Args)]
-pub struct FkArgs {
+pub struct Config {
     /// DH table (CSV: d, a, alpha, [theta, type, joint]).
     #[arg(long)]
     pub dh: PathBuf,
@@ -27,16 +28,15 @@ pub struct FkArgs {
 }
 
 #[derive(Args)]
+pub struct FkArgs {
+    #[command(flatten)]
+    pub at: Config,
+}
+
+#[derive(Args)]
 pub struct IkArgs {
-    /// DH table (CSV).
-    #[arg(long)]
-    pub dh: PathBuf,
-    /// Base / end-effector compensation (CSV).
-    #[arg(long)]
-    pub comp: Option<PathBuf>,
-    /// Joint positions, comma-separated, one per joint.
-    #[arg(long, allow_hyphen_values = true)]
-    pub q: String,
+    #[command(flatten)]
+    pub at: Config,
     /// Commanded velocity dX, comma-separated, `--ctrl-dofs` entries (vx vy vz wx wy wz order).
     #[arg(long, allow_hyphen_values = true)]
     pub dx: String,
@@ -127,10 +127,10 @@ fn matrix_rows(t: &Frame) -> serde_json::Value {
     )
 }
 
-fn check_q(q: &[f64], n: usize, dh: &std::path::Path) -> anyhow::Result<()> {
+fn check_q(q: &[f64], n: usize, dh: &std::path::Path, what: &str) -> anyhow::Result<()> {
     if q.len() != n {
         return Err(invalid(format!(
-            "--q: {} values given, but {} has {n} joints: give one per joint",
+            "{what}: {} values given, but {} has {n} joints: give one per joint",
             q.len(),
             dh.display()
         )));
@@ -138,11 +138,19 @@ fn check_q(q: &[f64], n: usize, dh: &std::path::Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-pub fn fk(a: FkArgs) -> anyhow::Result<ExitCode> {
-    let robot = load(&a.dh, a.comp.as_deref(), None)?;
-    let q = numbers(&a.q, "--q")?;
-    let n = robot.joints();
-    check_q(&q, n, &a.dh)?;
+impl Config {
+    /// The robot, its joint count and the checked joint positions.
+    fn load(&self) -> anyhow::Result<(Robot, usize, Vec<f64>)> {
+        let robot = load(&self.dh, self.comp.as_deref(), None)?;
+        let q = numbers(&self.q, "--q")?;
+        let n = robot.joints();
+        check_q(&q, n, &self.dh, "--q")?;
+        Ok((robot, n, q))
+    }
+}
+
+pub fn fk(FkArgs { at: a }: FkArgs) -> anyhow::Result<ExitCode> {
+    let (robot, n, q) = a.load()?;
     let kin = AnyKin::new(&robot)
         .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
     let mut jac = vec![0.0; 6 * n];
@@ -153,15 +161,20 @@ pub fn fk(a: FkArgs) -> anyhow::Result<ExitCode> {
         .map(|r| (0..n).map(|c| jac[c * 6 + r]).collect())
         .collect();
     let x = rexy_robot::jog::pose_of(&t);
+    let m = t.to_matrix();
+    if !(m.iter().chain(&jac).chain(&x).all(|v| v.is_finite())) {
+        // JSON has no inf or NaN: a `null` in the output would be silently wrong.
+        return Err(invalid(format!(
+            "{}, --q: the pose or Jacobian overflows (not finite): lengths or joint values too large",
+            a.dh.display()
+        )));
+    }
     emit(&json!({"T_eb": matrix_rows(&t), "J_eb": j_rows, "X": x}))?;
     Ok(ExitCode::SUCCESS)
 }
 
 pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
-    let robot = load(&a.dh, a.comp.as_deref(), None)?;
-    let q = numbers(&a.q, "--q")?;
-    let n = robot.joints();
-    check_q(&q, n, &a.dh)?;
+    let (robot, n, q) = a.at.load()?;
     let dx = numbers(&a.dx, "--dx")?;
     if !(1..=6).contains(&a.ctrl_dofs) {
         return Err(invalid(format!(
@@ -204,10 +217,16 @@ pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
         ..JogParams::default()
     };
     let jog = AnyJog::new(&robot, params)
-        .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
+        .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.at.dh.display())))?;
     let (dq, _) = jog
         .min_norm(&q, &dx, &p)
         .ok_or_else(|| invalid("--q: wrong number of values"))?;
+    if !dq.iter().all(|v| v.is_finite()) {
+        return Err(invalid(format!(
+            "{}, --q, --dx: the joint velocity overflows (not finite): values too large",
+            a.at.dh.display()
+        )));
+    }
     emit(&json!({ "dQ": dq }))?;
     Ok(ExitCode::SUCCESS)
 }
@@ -263,7 +282,7 @@ fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
     let q0: Vec<f64> = match &a.q0 {
         Some(text) => {
             let q = numbers(text, "--q0")?;
-            check_q(&q, n, &a.dh)?;
+            check_q(&q, n, &a.dh, "--q0")?;
             q
         }
         None => (0..n)

@@ -79,15 +79,27 @@ fn open_recorder(path: &Path, plan: &Plan, sim: bool, start_wall_ns: u64) -> any
     Ok(Box::new(rec))
 }
 
+/// The longest `--duration` (about 31 years): nanosecond times stay far from overflow.
+const MAX_DURATION_S: f64 = 1e9;
+
 pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     let duration_ns = match a.duration {
         Some(d) if !(d.is_finite() && d > 0.0) => {
             return Err(invalid(format!("--duration {d}: give a positive number of seconds")));
         }
+        Some(d) if d > MAX_DURATION_S => {
+            return Err(invalid(format!(
+                "--duration {d}: at most {MAX_DURATION_S} s; leave it out to run until Ctrl-C"
+            )));
+        }
         Some(d) => Some((d * 1e9).round() as u64),
         None if a.sim => return Err(invalid("--sim needs --duration SECONDS")),
         None => None,
     };
+    // Bad output paths are bad input: say so before running, not after.
+    if let Some(p) = &a.stats_json {
+        std::fs::File::create(p).map_err(|e| invalid(format!("{}: cannot write the statistics: {e}", p.display())))?;
+    }
     let plan = load(&a.diagram)?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {

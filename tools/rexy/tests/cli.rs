@@ -72,6 +72,12 @@ fn bad_input_exits_2_with_file_line_col() {
     assert!(text(&out.stderr).starts_with("error: /nonexistent/d.toml: cannot read"));
     let out = rexy(&["run", "diagrams/demo.toml", "--sim"]);
     assert_eq!(out.status.code(), Some(2));
+    let out = rexy(&["run", "diagrams/demo.toml", "--sim", "--duration", "1e300"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("--duration"));
+    let out = rexy(&["run", "diagrams/demo.toml", "--sim", "--duration", "1", "--stats-json", "/nonexistent/s.json"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).starts_with("error: /nonexistent/s.json: cannot write"), "{}", text(&out.stderr));
     let out = rexy(&["blocks", "INTGE"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("did you mean `INTEG`"));

@@ -130,7 +130,7 @@ proptest! {
         };
         match load_str(&path, &text, &r, &Files { mutated }) {
             Ok(plan) => {
-                let opts = RunOptions { duration_ns: Some(20_000_000), stop: None, realtime: false };
+                let opts = RunOptions { duration_ns: Some(20_000_000), ..RunOptions::default() };
                 let stats = run_sim(plan, &opts, None);
                 if let Ok(stats) = stats {
                     prop_assert!(stats.faults.is_empty(), "a block panicked: {:?}", stats.faults);

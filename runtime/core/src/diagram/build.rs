@@ -421,15 +421,15 @@ impl Loader<'_> {
         }
         loop {
             let mut progress = false;
-            for ti in 0..tasks.len() {
-                for li in 0..tasks[ti].links.len() {
-                    let PLink { src, dst, .. } = tasks[ti].links[li];
-                    let t = &mut tasks[ti];
-                    if matches!(t.blocks[dst.0].role, Role::Outport) && t.blocks[dst.0].in_types[0].is_none() {
-                        if let Some(ty) = t.blocks[src.0].out_types[src.1] {
-                            t.blocks[dst.0].in_types[0] = Some(ty);
-                            progress = true;
-                        }
+            for t in tasks.iter_mut() {
+                for li in 0..t.links.len() {
+                    let PLink { src, dst, .. } = t.links[li];
+                    if matches!(t.blocks[dst.0].role, Role::Outport)
+                        && t.blocks[dst.0].in_types[0].is_none()
+                        && let Some(ty) = t.blocks[src.0].out_types[src.1]
+                    {
+                        t.blocks[dst.0].in_types[0] = Some(ty);
+                        progress = true;
                     }
                 }
             }
@@ -644,16 +644,14 @@ fn convert(ps: &ParamSpec, v: &toml::Value) -> Result<ParamValue, String> {
         if !x.is_finite() {
             return Err("must be a finite number".into());
         }
-        if let Some(lo) = ps.min {
-            if x < lo {
+        if let Some(lo) = ps.min
+            && x < lo {
                 return Err(format!("{x} is below the minimum {lo}"));
             }
-        }
-        if let Some(hi) = ps.max {
-            if x > hi {
+        if let Some(hi) = ps.max
+            && x > hi {
                 return Err(format!("{x} is above the maximum {hi}"));
             }
-        }
         Ok(())
     };
     let found = v.type_str();
@@ -700,11 +698,10 @@ fn convert(ps: &ParamSpec, v: &toml::Value) -> Result<ParamValue, String> {
                     bounds(x).map_err(|e| format!("element [{r}][{c}]: {e}"))?;
                     vals.push(x);
                 }
-                if let Some(first) = out.first() {
-                    if first.len() != vals.len() {
+                if let Some(first) = out.first()
+                    && first.len() != vals.len() {
                         return Err(format!("row {r} has {} elements, row 0 has {}", vals.len(), first.len()));
                     }
-                }
                 out.push(vals);
             }
             ParamValue::RealMatrix(out)

@@ -50,13 +50,11 @@ pub fn run_realtime(plan: Plan, opts: &RunOptions, mut recorder: Option<Box<dyn 
         let handle = std::thread::Builder::new()
             .name(format!("rexy-{name}"))
             .spawn(move || {
-                if want_rt {
-                    if let Err(e) = raise_priority(prio) {
-                        if let Ok(mut p) = priority_problem.lock() {
+                if want_rt
+                    && let Err(e) = raise_priority(prio)
+                        && let Ok(mut p) = priority_problem.lock() {
                             p.get_or_insert(e);
                         }
-                    }
-                }
                 task_loop(runner, start, duration, &stop)
             })
             .map_err(|e| ExecError::Spawn(e.to_string()))?;

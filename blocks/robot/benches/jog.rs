@@ -10,38 +10,20 @@ use std::hint::black_box;
 use std::path::Path;
 
 fn robot(name: &str) -> model::Robot {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../diagrams/robots")
-        .join(name);
-    model::load(
-        &dir.join("dh.csv"),
-        Some(&dir.join("comp.csv")),
-        Some(&dir.join("limits.csv")),
-    )
-    .unwrap()
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../diagrams/robots").join(name);
+    model::load(&dir.join("dh.csv"), Some(&dir.join("comp.csv")), Some(&dir.join("limits.csv"))).unwrap()
 }
 
 fn bench_step<const N: usize>(c: &mut Criterion, name: &str, optimize: bool) {
     let r = robot(name);
-    let mut jog = JogCore::<N>::new(
-        &r,
-        JogParams {
-            optimize,
-            ..JogParams::default()
-        },
-    )
-    .unwrap();
+    let mut jog = JogCore::<N>::new(&r, JogParams { optimize, ..JogParams::default() }).unwrap();
     let q0 = SVector::<f64, N>::from_fn(|i, _| 0.4 * ((i + 1) as f64).sin());
     jog.set_q(&q0);
     let g = [0.01; N];
     let mut j = SMatrix::<f64, 6, N>::zeros();
-    c.bench_function(&format!("{name}: fk_jac"), |b| {
-        b.iter(|| black_box(jog.kin.fk_jac(black_box(&q0), &mut j)))
-    });
+    c.bench_function(&format!("{name}: fk_jac"), |b| b.iter(|| black_box(jog.kin.fk_jac(black_box(&q0), &mut j))));
     jog.kin.fk_jac(&q0, &mut j);
-    c.bench_function(&format!("{name}: factor J J^T"), |b| {
-        b.iter(|| black_box(Factor::new(black_box(&j), 6, 0.0)))
-    });
+    c.bench_function(&format!("{name}: factor J J^T"), |b| b.iter(|| black_box(Factor::new(black_box(&j), 6, 0.0))));
     let mut k = 0u64;
     c.bench_function(&format!("{name}: JOG step (optimize={optimize})"), |b| {
         b.iter(|| {

@@ -6,9 +6,7 @@ use crate::jog::{AnyJog, JogInput, JogMode, JogParams};
 use crate::model::{self, Robot};
 use crate::userframe::UserFrame;
 use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
-use rexy_runtime::{
-    Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx,
-};
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx};
 
 pub(crate) mod port {
     // Inputs.
@@ -50,97 +48,39 @@ const INPUTS: &[PortSpec] = &[
 ];
 
 const OUTPUTS: &[PortSpec] = &[
-    PortSpec::vector(
-        "Q",
-        "numOfJoints",
-        "demanded joint positions (integrated dQ)",
-    )
-    .unit("rad | m"),
+    PortSpec::vector("Q", "numOfJoints", "demanded joint positions (integrated dQ)").unit("rad | m"),
     PortSpec::vector("dQ", "numOfJoints", "demanded joint velocities").unit("rad/s | m/s"),
-    PortSpec::vector(
-        "X",
-        "6",
-        "end-effector pose at Q: x, y, z, gamma, beta, alpha (R = Rz Ry Rx)",
-    )
-    .unit("m, rad"),
+    PortSpec::vector("X", "6", "end-effector pose at Q: x, y, z, gamma, beta, alpha (R = Rz Ry Rx)").unit("m, rad"),
     PortSpec::boolean(
         "singularityStop",
         "true while the motion is stopped near a singularity (k_s < factor_min and not leaving)",
     ),
-    PortSpec::vector(
-        "jointsLimitStop",
-        "numOfJoints",
-        "per joint: +1 blocked at qmax, -1 blocked at qmin, 0 free",
-    ),
-    PortSpec::real(
-        "factor_singularity",
-        "k_s = min(1, min_i dqmax_i / |dq_i|) for the commanded motion (eq. 11)",
-    ),
+    PortSpec::vector("jointsLimitStop", "numOfJoints", "per joint: +1 blocked at qmax, -1 blocked at qmin, 0 free"),
+    PortSpec::real("factor_singularity", "k_s = min(1, min_i dqmax_i / |dq_i|) for the commanded motion (eq. 11)"),
     PortSpec::matrix("T_eb", "4x4", "end-effector pose T_e^b at Q"),
-    PortSpec::matrix(
-        "DHpar",
-        "numOfJoints x 5",
-        "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)",
-    ),
-    PortSpec::matrix(
-        "baseEndEffComp",
-        "2 x 6",
-        "rows base, endEff: x, y, z, gamma, beta, alpha",
-    ),
-    PortSpec::matrix(
-        "jointsLimits",
-        "numOfJoints x 3",
-        "qmin, qmax, dqmax per joint (+-inf without a limits file)",
-    ),
-    PortSpec::int(
-        "iE",
-        "error code: 0 none, 1 dX, 2 Q_init, 3 P, 4 critFcn input not finite, 5 numerical failure",
-    ),
+    PortSpec::matrix("DHpar", "numOfJoints x 5", "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)"),
+    PortSpec::matrix("baseEndEffComp", "2 x 6", "rows base, endEff: x, y, z, gamma, beta, alpha"),
+    PortSpec::matrix("jointsLimits", "numOfJoints x 3", "qmin, qmax, dqmax per joint (+-inf without a limits file)"),
+    PortSpec::int("iE", "error code: 0 none, 1 dX, 2 Q_init, 3 P, 4 critFcn input not finite, 5 numerical failure"),
     PortSpec::int(
         "iStatus",
         "0 ok, 1 velocity-limited, 2 singularity approached, 3 singularity stop, 4 leaving a singularity, 5 joint-limit stop, 6 joint lands on its limit, 7 disabled/reset, 8 input fault",
     ),
-    PortSpec::int(
-        "iJoint",
-        "1-based joint that limits or stops the motion (0 none)",
-    ),
-    PortSpec::real(
-        "factor",
-        "overall factor applied to dX this sample (0 when stopped)",
-    ),
-    PortSpec::real(
-        "manipulability",
-        "sqrt(det(J J^T)) of the controlled Jacobian",
-    ),
+    PortSpec::int("iJoint", "1-based joint that limits or stops the motion (0 none)"),
+    PortSpec::real("factor", "overall factor applied to dX this sample (0 when stopped)"),
+    PortSpec::real("manipulability", "sqrt(det(J J^T)) of the controlled Jacobian"),
 ];
 
 const PARAMS: &[ParamSpec] = &[
-    ParamSpec::new(
-        "numOfJoints",
-        K::Int,
-        D::Required,
-        "number of robot joints (1..9)",
-    )
-    .min(1.0)
-    .max(9.0),
-    ParamSpec::new(
-        "DHpar_CSVfile",
-        K::File,
-        D::Required,
-        "DH table (CSV: d, a, alpha, [theta, type, joint])",
-    ),
+    ParamSpec::new("numOfJoints", K::Int, D::Required, "number of robot joints (1..9)").min(1.0).max(9.0),
+    ParamSpec::new("DHpar_CSVfile", K::File, D::Required, "DH table (CSV: d, a, alpha, [theta, type, joint])"),
     ParamSpec::new(
         "baseEndEffComp_CSVfile",
         K::File,
         D::Optional,
         "base and end-effector compensation (CSV: frame, x, y, z, gamma, beta, alpha)",
     ),
-    ParamSpec::new(
-        "jointsLimit",
-        K::File,
-        D::Optional,
-        "joint limits (CSV: joint, qmin, qmax, [dqmax])",
-    ),
+    ParamSpec::new("jointsLimit", K::File, D::Optional, "joint limits (CSV: joint, qmin, qmax, [dqmax])"),
     ParamSpec::new(
         "numOfCtrDoFs",
         K::Int,
@@ -157,40 +97,15 @@ const PARAMS: &[ParamSpec] = &[
     )
     .min(0.0)
     .max(3.0),
-    ParamSpec::new(
-        "dQ_max",
-        K::Real,
-        D::Real(1.0),
-        "joint velocity limit where the limits file gives no dqmax (> 0)",
-    )
-    .unit("rad/s | m/s")
-    .min(0.0),
-    ParamSpec::new(
-        "factor_min",
-        K::Real,
-        D::Real(0.1),
-        "k_min: stop when k_s falls below it (singularity)",
-    )
-    .min(0.0)
-    .max(1.0),
-    ParamSpec::new(
-        "checkJointsLimit",
-        K::Bool,
-        D::Bool(true),
-        "enable joint position limit checking",
-    ),
-    ParamSpec::new(
-        "checkSingularity",
-        K::Bool,
-        D::Bool(true),
-        "enable the singularity stop",
-    ),
-    ParamSpec::new(
-        "optimize",
-        K::Bool,
-        D::Bool(false),
-        "add the null-space gradient term of critFcn_dW_dQ (eq. 8)",
-    ),
+    ParamSpec::new("dQ_max", K::Real, D::Real(1.0), "joint velocity limit where the limits file gives no dqmax (> 0)")
+        .unit("rad/s | m/s")
+        .min(0.0),
+    ParamSpec::new("factor_min", K::Real, D::Real(0.1), "k_min: stop when k_s falls below it (singularity)")
+        .min(0.0)
+        .max(1.0),
+    ParamSpec::new("checkJointsLimit", K::Bool, D::Bool(true), "enable joint position limit checking"),
+    ParamSpec::new("checkSingularity", K::Bool, D::Bool(true), "enable the singularity stop"),
+    ParamSpec::new("optimize", K::Bool, D::Bool(false), "add the null-space gradient term of critFcn_dW_dQ (eq. 8)"),
     ParamSpec::new(
         "factor_hysteresis",
         K::Real,
@@ -226,12 +141,7 @@ const PARAMS: &[ParamSpec] = &[
         "laserPlane: a point O_r of the plane (base frame)",
     )
     .unit("m"),
-    ParamSpec::new(
-        "planeNormal",
-        K::RealVec,
-        D::RealVec(&[0.0, 0.0, 1.0]),
-        "laserPlane: the plane's normal z_r",
-    ),
+    ParamSpec::new("planeNormal", K::RealVec, D::RealVec(&[0.0, 0.0, 1.0]), "laserPlane: the plane's normal z_r"),
     ParamSpec::new(
         "planeX",
         K::RealVec,
@@ -310,19 +220,7 @@ pub(crate) fn tables(robot: &Robot, dq_max: f64) -> Tables {
     let dh = robot
         .dh
         .iter()
-        .map(|r| {
-            [
-                r.d,
-                r.a,
-                r.alpha,
-                r.theta,
-                if r.kind == model::JointType::Prismatic {
-                    1.0
-                } else {
-                    0.0
-                },
-            ]
-        })
+        .map(|r| [r.d, r.a, r.alpha, r.theta, if r.kind == model::JointType::Prismatic { 1.0 } else { 0.0 }])
         .collect();
     let pose = |p: &model::Pose| [p.xyz[0], p.xyz[1], p.xyz[2], p.zyx[0], p.zyx[1], p.zyx[2]];
     let comp = [pose(&robot.comp.base), pose(&robot.comp.end_eff)];
@@ -370,17 +268,11 @@ impl Jog {
         if m > n {
             return Err(InitError::param(
                 "numOfCtrDoFs",
-                format!(
-                    "{m} controlled DoFs need at least {m} joints, but numOfJoints is {n}: lower numOfCtrDoFs"
-                ),
+                format!("{m} controlled DoFs need at least {m} joints, but numOfJoints is {n}: lower numOfCtrDoFs"),
             ));
         }
-        let mode = JogMode::from_index(ctx.int("JOGmode")).ok_or_else(|| {
-            InitError::param(
-                "JOGmode",
-                "must be 0 (world), 1 (tool), 2 (world-tool) or 3 (user)",
-            )
-        })?;
+        let mode = JogMode::from_index(ctx.int("JOGmode"))
+            .ok_or_else(|| InitError::param("JOGmode", "must be 0 (world), 1 (tool), 2 (world-tool) or 3 (user)"))?;
         let p = JogParams {
             ctrl_dofs: m,
             mode,
@@ -395,10 +287,7 @@ impl Jog {
             user_frame: Self::user_frame(ctx)?,
         };
         if p.user_frame != UserFrame::Input && p.mode != JogMode::User {
-            return Err(InitError::param(
-                "userFrame",
-                "a built-in user frame needs JOGmode = 3 (user-defined)",
-            ));
+            return Err(InitError::param("userFrame", "a built-in user frame needs JOGmode = 3 (user-defined)"));
         }
         for (name, v) in [
             ("dQ_max", p.dq_max),
@@ -423,10 +312,7 @@ impl Jog {
         let v = ctx.real_vec(name);
         match v {
             [a, b, c] if v.iter().all(|x| x.is_finite()) => Ok([*a, *b, *c]),
-            _ => Err(InitError::param(
-                name,
-                format!("needs 3 finite numbers, got {v:?}"),
-            )),
+            _ => Err(InitError::param(name, format!("needs 3 finite numbers, got {v:?}"))),
         }
     }
     fn user_frame(ctx: &InitCtx<'_>) -> Result<UserFrame, InitError> {
@@ -436,17 +322,9 @@ impl Jog {
                 Self::vec3(ctx, "planeNormal")?,
                 Self::vec3(ctx, "planeX")?,
             )
-            .ok_or_else(|| {
-                InitError::param(
-                    "planeX",
-                    "planeNormal must be non-zero and planeX not parallel to it",
-                )
-            })?,
-            "pipe" => UserFrame::pipe(
-                Self::vec3(ctx, "pipeAxisPoint")?,
-                Self::vec3(ctx, "pipeAxisDir")?,
-            )
-            .ok_or_else(|| InitError::param("pipeAxisDir", "must be non-zero"))?,
+            .ok_or_else(|| InitError::param("planeX", "planeNormal must be non-zero and planeX not parallel to it"))?,
+            "pipe" => UserFrame::pipe(Self::vec3(ctx, "pipeAxisPoint")?, Self::vec3(ctx, "pipeAxisDir")?)
+                .ok_or_else(|| InitError::param("pipeAxisDir", "must be non-zero"))?,
             _ => UserFrame::Input,
         })
     }
@@ -461,8 +339,8 @@ impl Block for Jog {
         let robot = load_robot(ctx)?;
         let n = robot.joints();
         let params = Self::params(ctx, n)?;
-        let core = AnyJog::new(&robot, params)
-            .ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
+        let core =
+            AnyJog::new(&robot, params).ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
         let (dh, comp, limits) = tables(&robot, params.dq_max);
         ctx.set_input_type("Q_init", SignalType::Vector(n));
         ctx.set_input_type("dX", SignalType::Vector(6));
@@ -476,13 +354,7 @@ impl Block for Jog {
         ctx.set_output_type("DHpar", SignalType::Matrix(n, 5));
         ctx.set_output_type("baseEndEffComp", SignalType::Matrix(2, 6));
         ctx.set_output_type("jointsLimits", SignalType::Matrix(n, 3));
-        Ok(Jog {
-            core,
-            dh,
-            comp,
-            limits,
-            tables_written: false,
-        })
+        Ok(Jog { core, dh, comp, limits, tables_written: false })
     }
 
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {

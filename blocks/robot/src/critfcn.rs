@@ -16,9 +16,7 @@ use crate::kin::{AnyKin, Frame};
 use crate::model::MAX_JOINTS;
 use nalgebra::Vector3;
 use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
-use rexy_runtime::{
-    Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx,
-};
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx};
 
 /// Smallest clearance used in the obstacle objective (m): keeps `w` finite at contact.
 pub const C_MIN: f64 = 1e-3;
@@ -29,10 +27,8 @@ pub const OBSTACLE_COLS: usize = 7;
 
 const INPUTS: &[PortSpec] = &[
     PortSpec::vector("Q", "numOfJoints", "joint positions (from JOG's Q)").unit("rad | m"),
-    PortSpec::real("limitAvoidance_gain", "gain of the joint-limit objective")
-        .default(PortDefault::Real(1.0)),
-    PortSpec::real("ObstacleAvoidance_gain", "gain of the obstacle objective")
-        .default(PortDefault::Real(1.0)),
+    PortSpec::real("limitAvoidance_gain", "gain of the joint-limit objective").default(PortDefault::Real(1.0)),
+    PortSpec::real("ObstacleAvoidance_gain", "gain of the obstacle objective").default(PortDefault::Real(1.0)),
     PortSpec::vector(
         "jointsLimitWeight",
         "numOfJoints",
@@ -48,57 +44,24 @@ const INPUTS: &[PortSpec] = &[
 const OUTPUTS: &[PortSpec] = &[
     PortSpec::real("critFcn_W", "objective w = g_l w_l + g_o w_o"),
     PortSpec::vector("critFcn_dW_dQ", "numOfJoints", "gradient dw/dQ"),
-    PortSpec::real(
-        "minClearance",
-        "smallest link clearance to a cylinder surface (inf without obstacles)",
-    )
-    .unit("m"),
-    PortSpec::matrix(
-        "obstacles",
-        "numOfObstacles x (8 + numOfJoints)",
-        "obstacleDef as used (for the 3-D scene)",
-    ),
-    PortSpec::int(
-        "iE",
-        "0 ok, 1 a non-finite input (outputs hold their last good values)",
-    ),
+    PortSpec::real("minClearance", "smallest link clearance to a cylinder surface (inf without obstacles)").unit("m"),
+    PortSpec::matrix("obstacles", "numOfObstacles x (8 + numOfJoints)", "obstacleDef as used (for the 3-D scene)"),
+    PortSpec::int("iE", "0 ok, 1 a non-finite input (outputs hold their last good values)"),
 ];
 
 const PARAMS: &[ParamSpec] = &[
-    ParamSpec::new(
-        "numOfJoints",
-        K::Int,
-        D::Required,
-        "number of robot joints (1..9)",
-    )
-    .min(1.0)
-    .max(9.0),
-    ParamSpec::new(
-        "DHpar_CSVfile",
-        K::File,
-        D::Required,
-        "DH table (CSV), as for JOG",
-    ),
-    ParamSpec::new(
-        "baseEndEffComp_CSVfile",
-        K::File,
-        D::Optional,
-        "compensation (CSV), as for JOG",
-    ),
+    ParamSpec::new("numOfJoints", K::Int, D::Required, "number of robot joints (1..9)").min(1.0).max(9.0),
+    ParamSpec::new("DHpar_CSVfile", K::File, D::Required, "DH table (CSV), as for JOG"),
+    ParamSpec::new("baseEndEffComp_CSVfile", K::File, D::Optional, "compensation (CSV), as for JOG"),
     ParamSpec::new(
         "jointsLimit",
         K::File,
         D::Optional,
         "joint limits (CSV); joints without finite limits get no joint-limit term",
     ),
-    ParamSpec::new(
-        "numOfObstacles",
-        K::Int,
-        D::Int(0),
-        "number of cylinder obstacles (rows of obstacleDef)",
-    )
-    .min(0.0)
-    .max(64.0),
+    ParamSpec::new("numOfObstacles", K::Int, D::Int(0), "number of cylinder obstacles (rows of obstacleDef)")
+        .min(0.0)
+        .max(64.0),
 ];
 
 static SPEC: BlockSpec = BlockSpec {
@@ -133,22 +96,13 @@ pub struct CritFcn {
 }
 
 /// Distance from segment `a`-`b` to the line through `c` along unit `u`.
-pub fn segment_line_distance(
-    a: &Vector3<f64>,
-    b: &Vector3<f64>,
-    c: &Vector3<f64>,
-    u: &Vector3<f64>,
-) -> f64 {
+pub fn segment_line_distance(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>, u: &Vector3<f64>) -> f64 {
     let perp = |x: Vector3<f64>| x - u * u.dot(&x);
     let pa = perp(a - c);
     let pb = perp(b - c);
     let d = pb - pa;
     let dd = d.norm_squared();
-    let t = if dd > 0.0 {
-        (-pa.dot(&d) / dd).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = if dd > 0.0 { (-pa.dot(&d) / dd).clamp(0.0, 1.0) } else { 0.0 };
     (pa + d * t).norm()
 }
 
@@ -159,11 +113,7 @@ impl CritFcn {
         let all_zero = weights.iter().all(|w| *w == 0.0);
         let mut w = 0.0;
         for i in 0..self.n {
-            let c = if all_zero {
-                1.0
-            } else {
-                weights.get(i).copied().unwrap_or(0.0)
-            };
+            let c = if all_zero { 1.0 } else { weights.get(i).copied().unwrap_or(0.0) };
             let e = q[i] - self.qmid[i];
             w -= c * e * e * self.inv_range2[i] / (2.0 * n);
             grad[i] -= gain * c * e * self.inv_range2[i] / n;
@@ -211,8 +161,7 @@ impl Block for CritFcn {
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
         let robot = load_robot(ctx)?;
         let n = robot.joints();
-        let kin = AnyKin::new(&robot)
-            .ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
+        let kin = AnyKin::new(&robot).ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
         let obstacles = usize::try_from(ctx.int("numOfObstacles"))
             .map_err(|_| InitError::param("numOfObstacles", "must be 0 or more"))?;
         let mut qmid = vec![0.0; n];

@@ -263,12 +263,7 @@ impl<const N: usize> JogCore<N> {
     }
 
     /// The controlled Jacobian (6 x N, rows `m..6` zero).
-    fn controlled(
-        &self,
-        j: &SMatrix<f64, 6, N>,
-        r: &Matrix3<f64>,
-        p: &Matrix6<f64>,
-    ) -> SMatrix<f64, 6, N> {
+    fn controlled(&self, j: &SMatrix<f64, 6, N>, r: &Matrix3<f64>, p: &Matrix6<f64>) -> SMatrix<f64, 6, N> {
         let m = self.params.ctrl_dofs.min(6);
         let mut jc = match self.params.mode {
             JogMode::World => *j,
@@ -276,11 +271,9 @@ impl<const N: usize> JogCore<N> {
                 let mut out = *j;
                 let rt = r.transpose();
                 if self.params.mode == JogMode::Tool {
-                    out.fixed_rows_mut::<3>(0)
-                        .copy_from(&(rt * j.fixed_rows::<3>(0)));
+                    out.fixed_rows_mut::<3>(0).copy_from(&(rt * j.fixed_rows::<3>(0)));
                 }
-                out.fixed_rows_mut::<3>(3)
-                    .copy_from(&(rt * j.fixed_rows::<3>(3)));
+                out.fixed_rows_mut::<3>(3).copy_from(&(rt * j.fixed_rows::<3>(3)));
                 out
             }
             JogMode::User => p * j,
@@ -299,28 +292,14 @@ impl<const N: usize> JogCore<N> {
             return 0.0;
         }
         let s = solve::sigma_min(jc, self.params.ctrl_dofs.min(6));
-        if s >= eps {
-            0.0
-        } else {
-            lam * lam * (1.0 - (s / eps) * (s / eps))
-        }
+        if s >= eps { 0.0 } else { lam * lam * (1.0 - (s / eps) * (s / eps)) }
     }
 
     /// `dq_p` and its factor `k_s` for command `dx` at `q`.
-    fn task(
-        &self,
-        q: &SVector<f64, N>,
-        dx: &Vector6<f64>,
-        p: &Matrix6<f64>,
-        t_out: &mut Frame,
-    ) -> Task<N> {
+    fn task(&self, q: &SVector<f64, N>, dx: &Vector6<f64>, p: &Matrix6<f64>, t_out: &mut Frame) -> Task<N> {
         let mut j = SMatrix::<f64, 6, N>::zeros();
         *t_out = self.kin.fk_jac(q, &mut j);
-        let pm = if self.params.mode == JogMode::User {
-            self.params.user_frame.p(t_out, p)
-        } else {
-            *p
-        };
+        let pm = if self.params.mode == JogMode::User { self.params.user_frame.p(t_out, p) } else { *p };
         let jc = self.controlled(&j, &t_out.r, &pm);
         let factor = Factor::new(&jc, self.params.ctrl_dofs.min(6), self.damping2(&jc));
         let raw = solve::particular(&jc, &factor, dx);
@@ -338,14 +317,7 @@ impl<const N: usize> JogCore<N> {
             joint = 0;
             dq_p = SVector::zeros();
         }
-        Task {
-            jc,
-            factor,
-            dq_p,
-            raw,
-            k_s,
-            joint,
-        }
+        Task { jc, factor, dq_p, raw, k_s, joint }
     }
 
     /// The minimum-norm joint velocity `J+ dX` at `q` for the configured mode and
@@ -356,11 +328,7 @@ impl<const N: usize> JogCore<N> {
         for i in 0..self.params.ctrl_dofs.min(6) {
             d[i] = dx.get(i).copied().unwrap_or(0.0);
         }
-        let pm = if p.len() == 36 {
-            Matrix6::from_column_slice(p)
-        } else {
-            Matrix6::identity()
-        };
+        let pm = if p.len() == 36 { Matrix6::from_column_slice(p) } else { Matrix6::identity() };
         let mut t = Frame::identity();
         let task = self.task(q, &d, &pm, &mut t);
         (task.raw, t)
@@ -431,11 +399,7 @@ impl<const N: usize> JogCore<N> {
         o.dq = SVector::zeros();
         o.q = self.q;
         if ie != err::NONE || inp.reset || !inp.enable {
-            o.status = if ie != err::NONE {
-                Status::InputFault
-            } else {
-                Status::Disabled
-            };
+            o.status = if ie != err::NONE { Status::InputFault } else { Status::Disabled };
             o.t_eb = self.kin.fk(&self.q);
             o.x = pose_of(&o.t_eb);
             return &self.out;
@@ -463,8 +427,7 @@ impl<const N: usize> JogCore<N> {
             }
             if self.latched {
                 let step = task.dq_p * task.k_s.min(1.0);
-                leaving =
-                    task.k_s > 0.0 && self.predicts_leaving(&q, &dx, &p, &task, &step, period_s);
+                leaving = task.k_s > 0.0 && self.predicts_leaving(&q, &dx, &p, &task, &step, period_s);
                 if !leaving {
                     self.out.singularity_stop = true;
                     self.out.joint = task.joint;
@@ -485,9 +448,7 @@ impl<const N: usize> JogCore<N> {
         dq *= k_v;
         let mut status = if leaving {
             Status::SingularityLeaving
-        } else if self.params.check_singularity
-            && task.k_s < kmin * (1.0 + self.params.factor_hysteresis)
-        {
+        } else if self.params.check_singularity && task.k_s < kmin * (1.0 + self.params.factor_hysteresis) {
             Status::SingularityApproach
         } else if k_v < 1.0 {
             Status::VelocityLimited
@@ -509,11 +470,7 @@ impl<const N: usize> JogCore<N> {
                 } else {
                     continue;
                 };
-                let ki = if room <= 0.0 {
-                    0.0
-                } else {
-                    (room / v.abs()).min(1.0)
-                };
+                let ki = if room <= 0.0 { 0.0 } else { (room / v.abs()).min(1.0) };
                 if ki <= 0.0 {
                     self.out.joints_limit_stop[i] = v.signum();
                     if blocked == 0 {
@@ -559,11 +516,7 @@ impl<const N: usize> JogCore<N> {
             o.status = Status::InputFault;
             return &self.out;
         }
-        o.dq = if status == Status::JointLimitStop {
-            SVector::zeros()
-        } else {
-            dq
-        };
+        o.dq = if status == Status::JointLimitStop { SVector::zeros() } else { dq };
         o.factor = k_v * k_l;
         o.joint = joint;
         o.status = status;

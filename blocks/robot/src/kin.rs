@@ -17,18 +17,12 @@ pub struct Frame {
 
 impl Frame {
     pub fn identity() -> Self {
-        Frame {
-            r: Matrix3::identity(),
-            p: Vector3::zeros(),
-        }
+        Frame { r: Matrix3::identity(), p: Vector3::zeros() }
     }
     /// `self · other`.
     #[inline]
     pub fn mul(&self, other: &Frame) -> Frame {
-        Frame {
-            r: self.r * other.r,
-            p: self.p + self.r * other.p,
-        }
+        Frame { r: self.r * other.r, p: self.p + self.r * other.p }
     }
     pub fn to_matrix(&self) -> Matrix4<f64> {
         let mut m = Matrix4::identity();
@@ -64,14 +58,8 @@ impl<const N: usize> Kin<N> {
             prismatic: [false; N],
             cos_alpha: [0.0; N],
             sin_alpha: [0.0; N],
-            base: Frame {
-                r: robot.comp.base.rotation(),
-                p: robot.comp.base.translation(),
-            },
-            end_eff: Frame {
-                r: robot.comp.end_eff.rotation(),
-                p: robot.comp.end_eff.translation(),
-            },
+            base: Frame { r: robot.comp.base.rotation(), p: robot.comp.base.translation() },
+            end_eff: Frame { r: robot.comp.end_eff.rotation(), p: robot.comp.end_eff.translation() },
         };
         for (i, row) in robot.dh.iter().enumerate() {
             k.d[i] = row.d;
@@ -87,11 +75,7 @@ impl<const N: usize> Kin<N> {
     /// `T_i^{i-1}` of joint `i` (0-based) at joint position `qi` (eq. 2).
     #[inline]
     pub fn link(&self, i: usize, qi: f64) -> Frame {
-        let (th, d) = if self.prismatic[i] {
-            (self.theta[i], self.d[i] + qi)
-        } else {
-            (self.theta[i] + qi, self.d[i])
-        };
+        let (th, d) = if self.prismatic[i] { (self.theta[i], self.d[i] + qi) } else { (self.theta[i] + qi, self.d[i]) };
         let (st, ct) = th.sin_cos();
         let (ca, sa) = (self.cos_alpha[i], self.sin_alpha[i]);
         Frame {
@@ -121,11 +105,8 @@ impl<const N: usize> Kin<N> {
         }
         let t_eb = f.mul(&self.end_eff);
         for i in 0..N {
-            let (v, w) = if self.prismatic[i] {
-                (z[i], Vector3::zeros())
-            } else {
-                (z[i].cross(&(t_eb.p - o[i])), z[i])
-            };
+            let (v, w) =
+                if self.prismatic[i] { (z[i], Vector3::zeros()) } else { (z[i].cross(&(t_eb.p - o[i])), z[i]) };
             let mut c = jac.column_mut(i);
             c[0] = v[0];
             c[1] = v[1];

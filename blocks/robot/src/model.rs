@@ -34,12 +34,7 @@ impl fmt::Display for ModelError {
 
 impl From<ModelError> for rexy_runtime::InitError {
     fn from(e: ModelError) -> Self {
-        rexy_runtime::InitError::File {
-            path: e.path,
-            line: e.line,
-            col: e.col,
-            msg: e.msg,
-        }
+        rexy_runtime::InitError::File { path: e.path, line: e.line, col: e.col, msg: e.msg }
     }
 }
 
@@ -136,21 +131,12 @@ struct Table<'a> {
 }
 
 fn err(path: &Path, line: usize, col: usize, msg: impl Into<String>) -> ModelError {
-    ModelError {
-        path: path.to_path_buf(),
-        line,
-        col,
-        msg: msg.into(),
-    }
+    ModelError { path: path.to_path_buf(), line, col, msg: msg.into() }
 }
 
 /// 1-based line of byte offset `pos`.
 fn line_of(text: &str, pos: usize) -> usize {
-    text.as_bytes()[..pos.min(text.len())]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1
+    text.as_bytes()[..pos.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
 }
 
 /// The 1-based line of the first line at or after byte `pos` that is neither blank nor a
@@ -183,9 +169,7 @@ fn read_table<'a>(path: &'a Path, text: &str) -> Result<Table<'a>, ModelError> {
         })?;
         // The reader's position is where it started reading, before the comment and blank
         // lines it skipped: step over those to the record's own line.
-        let line = rec
-            .position()
-            .map_or(0, |p| record_line(text, p.byte() as usize));
+        let line = rec.position().map_or(0, |p| record_line(text, p.byte() as usize));
         if rec.iter().all(|c| c.is_empty()) {
             continue;
         }
@@ -196,15 +180,9 @@ fn read_table<'a>(path: &'a Path, text: &str) -> Result<Table<'a>, ModelError> {
         let cells: Vec<(String, usize)> = rec
             .iter()
             .map(|c| {
-                let at = raw
-                    .get(from..)
-                    .and_then(|r| r.find(c))
-                    .map_or(from, |p| from + p);
+                let at = raw.get(from..).and_then(|r| r.find(c)).map_or(from, |p| from + p);
                 from = at + c.len();
-                (
-                    c.to_string(),
-                    raw.get(..at).map_or(0, |s| s.chars().count()) + 1,
-                )
+                (c.to_string(), raw.get(..at).map_or(0, |s| s.chars().count()) + 1)
             })
             .collect();
         match &header {
@@ -216,9 +194,7 @@ fn read_table<'a>(path: &'a Path, text: &str) -> Result<Table<'a>, ModelError> {
                             path,
                             line,
                             *at,
-                            format!(
-                                "column `{name}` appears twice in the header: rename or remove one"
-                            ),
+                            format!("column `{name}` appears twice in the header: rename or remove one"),
                         ));
                     }
                 }
@@ -226,9 +202,8 @@ fn read_table<'a>(path: &'a Path, text: &str) -> Result<Table<'a>, ModelError> {
             }
             Some((_, names)) => {
                 // More cells than header names: a shifted or extra value, never silently dropped.
-                if let Some((cell, at)) = cells
-                    .get(names.len())
-                    .filter(|_| cells[names.len()..].iter().any(|(c, _)| !c.is_empty()))
+                if let Some((cell, at)) =
+                    cells.get(names.len()).filter(|_| cells[names.len()..].iter().any(|(c, _)| !c.is_empty()))
                 {
                     return Err(err(
                         path,
@@ -246,14 +221,8 @@ fn read_table<'a>(path: &'a Path, text: &str) -> Result<Table<'a>, ModelError> {
             }
         }
     }
-    let (header_line, header) =
-        header.ok_or_else(|| err(path, 0, 0, "the file is empty: a header row is required"))?;
-    Ok(Table {
-        path,
-        header_line,
-        header,
-        rows,
-    })
+    let (header_line, header) = header.ok_or_else(|| err(path, 0, 0, "the file is empty: a header row is required"))?;
+    Ok(Table { path, header_line, header, rows })
 }
 
 impl Table<'_> {
@@ -266,10 +235,7 @@ impl Table<'_> {
                 self.path,
                 self.header_line,
                 0,
-                format!(
-                    "missing column `{name}` in the header (found: {}); {what}",
-                    self.header.join(", ")
-                ),
+                format!("missing column `{name}` in the header (found: {}); {what}", self.header.join(", ")),
             )
         })
     }
@@ -289,41 +255,19 @@ impl Table<'_> {
         default: Option<f64>,
     ) -> Result<f64, ModelError> {
         let Some(col) = col else {
-            return default.ok_or_else(|| {
-                err(
-                    self.path,
-                    self.header_line,
-                    0,
-                    format!("missing column `{name}`"),
-                )
-            });
+            return default.ok_or_else(|| err(self.path, self.header_line, 0, format!("missing column `{name}`")));
         };
         let (text, at) = self.cell(row, col);
         if text.is_empty() {
             return default.ok_or_else(|| {
-                err(
-                    self.path,
-                    line,
-                    at,
-                    format!("empty cell in column `{name}`: a number is required"),
-                )
+                err(self.path, line, at, format!("empty cell in column `{name}`: a number is required"))
             });
         }
-        let x: f64 = text.parse().map_err(|_| {
-            err(
-                self.path,
-                line,
-                at,
-                format!("`{text}` in column `{name}` is not a number"),
-            )
-        })?;
+        let x: f64 = text
+            .parse()
+            .map_err(|_| err(self.path, line, at, format!("`{text}` in column `{name}` is not a number")))?;
         if !x.is_finite() {
-            return Err(err(
-                self.path,
-                line,
-                at,
-                format!("`{text}` in column `{name}` is not a finite number"),
-            ));
+            return Err(err(self.path, line, at, format!("`{text}` in column `{name}` is not a finite number")));
         }
         Ok(x)
     }
@@ -331,18 +275,10 @@ impl Table<'_> {
 
 /// Parses a DH table (`d, a, alpha` required; `theta` default 0; `type` R or P, default R;
 /// `joint` label). `expected`: the row count the caller requires (`numOfJoints`), if any.
-pub fn parse_dh(
-    path: &Path,
-    text: &str,
-    expected: Option<usize>,
-) -> Result<Vec<DhRow>, ModelError> {
+pub fn parse_dh(path: &Path, text: &str, expected: Option<usize>) -> Result<Vec<DhRow>, ModelError> {
     let t = read_table(path, text)?;
     let what = "a DH table needs columns d, a, alpha (and optionally theta, type, joint)";
-    let (cd, ca, cal) = (
-        t.require("d", what)?,
-        t.require("a", what)?,
-        t.require("alpha", what)?,
-    );
+    let (cd, ca, cal) = (t.require("d", what)?, t.require("a", what)?, t.require("alpha", what)?);
     let (cth, cty, cj) = (t.col("theta"), t.col("type"), t.col("joint"));
     let mut out = Vec::with_capacity(t.rows.len());
     for (line, row) in &t.rows {
@@ -359,9 +295,7 @@ pub fn parse_dh(
                 ));
             }
         };
-        let label = cj
-            .map(|c| t.cell(row, c).0.to_string())
-            .filter(|s| !s.is_empty());
+        let label = cj.map(|c| t.cell(row, c).0.to_string()).filter(|s| !s.is_empty());
         out.push(DhRow {
             d: t.number(*line, row, Some(cd), "d", None)?,
             a: t.number(*line, row, Some(ca), "a", None)?,
@@ -376,32 +310,16 @@ pub fn parse_dh(
         return Err(err(path, 0, 0, "the DH table has no joint rows"));
     }
     if out.len() > MAX_JOINTS {
-        return Err(err(
-            path,
-            0,
-            0,
-            format!("{} joints: at most {MAX_JOINTS} are supported", out.len()),
-        ));
+        return Err(err(path, 0, 0, format!("{} joints: at most {MAX_JOINTS} are supported", out.len())));
     }
     Ok(out)
 }
 
-fn check_count(
-    path: &Path,
-    t: &Table<'_>,
-    got: usize,
-    expected: Option<usize>,
-    what: &str,
-) -> Result<(), ModelError> {
+fn check_count(path: &Path, t: &Table<'_>, got: usize, expected: Option<usize>, what: &str) -> Result<(), ModelError> {
     match expected {
         Some(n) if n != got => {
             let line = t.rows.get(n).map_or(0, |r| r.0);
-            Err(err(
-                path,
-                line,
-                0,
-                format!("{got} {what}, but numOfJoints is {n}: give one row per joint"),
-            ))
+            Err(err(path, line, 0, format!("{got} {what}, but numOfJoints is {n}: give one row per joint")))
         }
         _ => Ok(()),
     }
@@ -413,10 +331,7 @@ pub fn parse_comp(path: &Path, text: &str) -> Result<Compensation, ModelError> {
     let t = read_table(path, text)?;
     let what = "a compensation file needs columns frame, x, y, z, gamma, beta, alpha";
     let cf = t.require("frame", what)?;
-    let cols: Vec<Option<usize>> = ["x", "y", "z", "gamma", "beta", "alpha"]
-        .iter()
-        .map(|n| t.col(n))
-        .collect();
+    let cols: Vec<Option<usize>> = ["x", "y", "z", "gamma", "beta", "alpha"].iter().map(|n| t.col(n)).collect();
     if cols.iter().all(Option::is_none) {
         t.require("x", what)?;
     }
@@ -442,20 +357,12 @@ pub fn parse_comp(path: &Path, text: &str) -> Result<Compensation, ModelError> {
         for (k, c) in cols.iter().enumerate() {
             v[k] = t.number(*line, row, *c, names[k], Some(0.0))?;
         }
-        let pose = Pose {
-            xyz: [v[0], v[1], v[2]],
-            zyx: [v[3], v[4], v[5]],
-        };
+        let pose = Pose { xyz: [v[0], v[1], v[2]], zyx: [v[3], v[4], v[5]] };
         match frame {
             "base" => comp.base = pose,
             "endEff" => comp.end_eff = pose,
             other => {
-                return Err(err(
-                    path,
-                    *line,
-                    at,
-                    format!("frame `{other}` is neither `base` nor `endEff`"),
-                ));
+                return Err(err(path, *line, at, format!("frame `{other}` is neither `base` nor `endEff`")));
             }
         }
     }
@@ -463,11 +370,7 @@ pub fn parse_comp(path: &Path, text: &str) -> Result<Compensation, ModelError> {
 }
 
 /// Parses a joint-limits file (`joint,qmin,qmax`, optional `dqmax`).
-pub fn parse_limits(
-    path: &Path,
-    text: &str,
-    expected: Option<usize>,
-) -> Result<Vec<Limit>, ModelError> {
+pub fn parse_limits(path: &Path, text: &str, expected: Option<usize>) -> Result<Vec<Limit>, ModelError> {
     let t = read_table(path, text)?;
     let what = "a joint-limits file needs columns joint, qmin, qmax (and optionally dqmax)";
     let (cmin, cmax) = (t.require("qmin", what)?, t.require("qmax", what)?);
@@ -478,12 +381,7 @@ pub fn parse_limits(
         let qmax = t.number(*line, row, Some(cmax), "qmax", None)?;
         if qmin >= qmax {
             let at = t.cell(row, cmin).1;
-            return Err(err(
-                path,
-                *line,
-                at,
-                format!("qmin ({qmin}) must be less than qmax ({qmax})"),
-            ));
+            return Err(err(path, *line, at, format!("qmin ({qmin}) must be less than qmax ({qmax})")));
         }
         let dqmax = match cdq.map(|c| t.cell(row, c)) {
             None | Some(("", _)) => None,
@@ -501,12 +399,7 @@ pub fn parse_limits(
             }
         };
         let label = cj.map(|c| t.cell(row, c).0.to_string()).unwrap_or_default();
-        out.push(Limit {
-            label,
-            qmin,
-            qmax,
-            dqmax,
-        });
+        out.push(Limit { label, qmin, qmax, dqmax });
     }
     check_count(path, &t, out.len(), expected, "limit rows")?;
     Ok(out)
@@ -514,9 +407,7 @@ pub fn parse_limits(
 
 /// Reads and parses the three files of a robot from disk.
 pub fn load(dh: &Path, comp: Option<&Path>, limits: Option<&Path>) -> Result<Robot, ModelError> {
-    let read = |p: &Path| {
-        std::fs::read_to_string(p).map_err(|e| err(p, 0, 0, format!("cannot read the file: {e}")))
-    };
+    let read = |p: &Path| std::fs::read_to_string(p).map_err(|e| err(p, 0, 0, format!("cannot read the file: {e}")));
     let dh_rows = parse_dh(dh, &read(dh)?, None)?;
     let n = dh_rows.len();
     let comp = match comp {
@@ -527,11 +418,7 @@ pub fn load(dh: &Path, comp: Option<&Path>, limits: Option<&Path>) -> Result<Rob
         Some(p) => Some(parse_limits(p, &read(p)?, Some(n))?),
         None => None,
     };
-    Ok(Robot {
-        dh: dh_rows,
-        comp,
-        limits,
-    })
+    Ok(Robot { dh: dh_rows, comp, limits })
 }
 
 #[cfg(test)]
@@ -613,11 +500,8 @@ mod tests {
 
     #[test]
     fn comp_rows_and_bad_frame() {
-        let c = parse_comp(
-            p(),
-            "frame,x,y,z,gamma,beta,alpha\nbase,1,2,3,0.1,0.2,0.3\nendEff,0,0,0.1,0,0,0\n",
-        )
-        .unwrap();
+        let c =
+            parse_comp(p(), "frame,x,y,z,gamma,beta,alpha\nbase,1,2,3,0.1,0.2,0.3\nendEff,0,0,0.1,0,0,0\n").unwrap();
         assert_eq!(c.base.xyz, [1.0, 2.0, 3.0]);
         assert_eq!(c.base.zyx, [0.1, 0.2, 0.3]);
         assert_eq!(c.end_eff.xyz, [0.0, 0.0, 0.1]);
@@ -636,12 +520,7 @@ mod tests {
         assert_eq!((e.line, e.col), (2, 13), "{e}");
         assert!(e.msg.contains("4 cells but the header names 3"), "{e}");
         // A trailing comma (an empty extra cell) is harmless.
-        assert_eq!(
-            parse_dh(p(), "d,a,alpha\n0.1,0.2,0.3,\n", None)
-                .unwrap()
-                .len(),
-            1
-        );
+        assert_eq!(parse_dh(p(), "d,a,alpha\n0.1,0.2,0.3,\n", None).unwrap().len(), 1);
         let e = parse_limits(p(), "joint,qmin,qmax\nj1,-1,1,5\n", None).unwrap_err();
         assert_eq!((e.line, e.col), (2, 9), "{e}");
         let text = "frame,x,y,z,gamma,beta,alpha\nbase,0,0,1,0,0,0\nendEff,0,0,0,0,0,0\nbase,0,0,2,0,0,0\n";

@@ -17,19 +17,11 @@ fn quat(r: &nalgebra::Matrix3<f64>) -> [f64; 4] {
 }
 
 fn frame_item(parent: &str, child: String, f: &Frame) -> SceneItem {
-    SceneItem::Frame {
-        parent: parent.to_string(),
-        child,
-        translation: [f.p[0], f.p[1], f.p[2]],
-        rotation: quat(&f.r),
-    }
+    SceneItem::Frame { parent: parent.to_string(), child, translation: [f.p[0], f.p[1], f.p[2]], rotation: quat(&f.r) }
 }
 
 /// The robot described by JOG's `DHpar` (n x 5) and `baseEndEffComp` (2 x 6) outputs.
-pub fn robot_from_tables(
-    dh: &nalgebra::DMatrix<f64>,
-    comp: &nalgebra::DMatrix<f64>,
-) -> Option<Robot> {
+pub fn robot_from_tables(dh: &nalgebra::DMatrix<f64>, comp: &nalgebra::DMatrix<f64>) -> Option<Robot> {
     if dh.ncols() != 5 || comp.shape() != (2, 6) {
         return None;
     }
@@ -39,11 +31,7 @@ pub fn robot_from_tables(
             a: dh[(i, 1)],
             alpha: dh[(i, 2)],
             theta: dh[(i, 3)],
-            kind: if dh[(i, 4)] != 0.0 {
-                JointType::Prismatic
-            } else {
-                JointType::Revolute
-            },
+            kind: if dh[(i, 4)] != 0.0 { JointType::Prismatic } else { JointType::Revolute },
             label: format!("joint_{}", i + 1),
         })
         .collect();
@@ -51,24 +39,15 @@ pub fn robot_from_tables(
         xyz: [comp[(r, 0)], comp[(r, 1)], comp[(r, 2)]],
         zyx: [comp[(r, 3)], comp[(r, 4)], comp[(r, 5)]],
     };
-    Some(Robot {
-        dh: rows,
-        comp: Compensation {
-            base: pose(0),
-            end_eff: pose(1),
-        },
-        limits: None,
-    })
+    Some(Robot { dh: rows, comp: Compensation { base: pose(0), end_eff: pose(1) }, limits: None })
 }
 
 /// JOG's scene: `world -> base -> joint_1 -> ... -> joint_n -> tool`, each frame in its parent.
 pub fn jog_scene(_block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
     use crate::block::port;
-    let (Some(Value::Vector(q)), Some(Value::Matrix(dh)), Some(Value::Matrix(comp))) = (
-        outputs.get(port::Q),
-        outputs.get(port::DHPAR),
-        outputs.get(port::COMP),
-    ) else {
+    let (Some(Value::Vector(q)), Some(Value::Matrix(dh)), Some(Value::Matrix(comp))) =
+        (outputs.get(port::Q), outputs.get(port::DHPAR), outputs.get(port::COMP))
+    else {
         return;
     };
     let Some(robot) = robot_from_tables(dh, comp) else {
@@ -82,33 +61,14 @@ pub fn jog_scene(_block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
     if !kin.frames_slice(q.as_slice(), &mut frames) {
         return;
     }
-    let inv = |f: &Frame| Frame {
-        r: f.r.transpose(),
-        p: -(f.r.transpose() * f.p),
-    };
+    let inv = |f: &Frame| Frame { r: f.r.transpose(), p: -(f.r.transpose() * f.p) };
     out.push(frame_item("world", "base".into(), &frames[0]));
     for i in 1..=n {
-        let parent = if i == 1 {
-            "base".to_string()
-        } else {
-            format!("joint_{}", i - 1)
-        };
-        out.push(frame_item(
-            &parent,
-            format!("joint_{i}"),
-            &inv(&frames[i - 1]).mul(&frames[i]),
-        ));
+        let parent = if i == 1 { "base".to_string() } else { format!("joint_{}", i - 1) };
+        out.push(frame_item(&parent, format!("joint_{i}"), &inv(&frames[i - 1]).mul(&frames[i])));
     }
-    let last = if n == 0 {
-        "base".to_string()
-    } else {
-        format!("joint_{n}")
-    };
-    out.push(frame_item(
-        &last,
-        "tool".into(),
-        &inv(&frames[n]).mul(&frames[n + 1]),
-    ));
+    let last = if n == 0 { "base".to_string() } else { format!("joint_{n}") };
+    out.push(frame_item(&last, "tool".into(), &inv(&frames[n]).mul(&frames[n + 1])));
 }
 
 /// critFcn's scene: one cylinder per `obstacles` row, in `world`.
@@ -124,9 +84,8 @@ pub fn critfcn_scene(block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
         if u.norm() == 0.0 {
             continue;
         }
-        let rot = UnitQuaternion::rotation_between(&Vector3::z(), &u).unwrap_or_else(|| {
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
-        });
+        let rot = UnitQuaternion::rotation_between(&Vector3::z(), &u)
+            .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
         out.push(SceneItem::Cylinder {
             id: format!("{block}/obstacle_{}", o + 1),
             frame: "world".into(),

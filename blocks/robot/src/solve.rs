@@ -170,21 +170,13 @@ impl Factor {
 
 /// `dq_p = J^T A+ dx`.
 #[inline]
-pub fn particular<const N: usize>(
-    j: &SMatrix<f64, 6, N>,
-    f: &Factor,
-    dx: &Vector6<f64>,
-) -> SVector<f64, N> {
+pub fn particular<const N: usize>(j: &SMatrix<f64, 6, N>, f: &Factor, dx: &Vector6<f64>) -> SVector<f64, N> {
     j.transpose() * f.apply(dx)
 }
 
 /// `(I - J+ J) g`.
 #[inline]
-pub fn null_space<const N: usize>(
-    j: &SMatrix<f64, 6, N>,
-    f: &Factor,
-    g: &SVector<f64, N>,
-) -> SVector<f64, N> {
+pub fn null_space<const N: usize>(j: &SMatrix<f64, 6, N>, f: &Factor, g: &SVector<f64, N>) -> SVector<f64, N> {
     g - j.transpose() * f.apply(&(j * g))
 }
 
@@ -197,11 +189,7 @@ pub fn sigma_min<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize) -> f64 {
     let mut ev: [f64; 6] = [0.0; 6];
     ev.copy_from_slice(e.eigenvalues.as_slice());
     ev.sort_by(|x, y| y.total_cmp(x));
-    ev.get(m.saturating_sub(1))
-        .copied()
-        .unwrap_or(0.0)
-        .max(0.0)
-        .sqrt()
+    ev.get(m.saturating_sub(1)).copied().unwrap_or(0.0).max(0.0).sqrt()
 }
 
 #[cfg(test)]
@@ -215,9 +203,8 @@ mod tests {
 
     #[test]
     fn cholesky_path_matches_svd_pinv() {
-        let j = SMatrix::<f64, 6, 7>::from_fn(|i, k| {
-            ((i * 7 + k) as f64 * 0.37).sin() + if i == k { 2.0 } else { 0.0 }
-        });
+        let j =
+            SMatrix::<f64, 6, 7>::from_fn(|i, k| ((i * 7 + k) as f64 * 0.37).sin() + if i == k { 2.0 } else { 0.0 });
         for m in 1..=6 {
             let mut jm = j;
             for i in m..6 {

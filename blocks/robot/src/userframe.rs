@@ -27,11 +27,7 @@ pub enum UserFrame {
     /// The `P` input.
     Input,
     /// ROBIN 1: laser spot on the plane with origin `o`, unit normal `z` and unit in-plane `x`.
-    LaserPlane {
-        o: Vector3<f64>,
-        x: Vector3<f64>,
-        z: Vector3<f64>,
-    },
+    LaserPlane { o: Vector3<f64>, x: Vector3<f64>, z: Vector3<f64> },
     /// ROBIN 2: cylindrical coordinates about the axis through `c` along unit `a`.
     Pipe { c: Vector3<f64>, a: Vector3<f64> },
 }
@@ -43,18 +39,11 @@ impl UserFrame {
         let z = direction(normal)?;
         let x = direction(x)?;
         let x = (x - z * z.dot(&x)).try_normalize(1e-12)?;
-        Some(UserFrame::LaserPlane {
-            o: Vector3::from(o),
-            x,
-            z,
-        })
+        Some(UserFrame::LaserPlane { o: Vector3::from(o), x, z })
     }
     /// A pipe from a point on its axis and the axis direction. `None` if degenerate.
     pub fn pipe(c: [f64; 3], a: [f64; 3]) -> Option<UserFrame> {
-        Some(UserFrame::Pipe {
-            c: Vector3::from(c),
-            a: direction(a)?,
-        })
+        Some(UserFrame::Pipe { c: Vector3::from(c), a: direction(a)? })
     }
 
     /// `P_user` at pose `t_eb`; `input` for [`UserFrame::Input`]. Degenerate poses (tool
@@ -95,12 +84,7 @@ pub fn laser_spot(t_eb: &Frame, o: &Vector3<f64>, z: &Vector3<f64>) -> Option<(V
     Some((t_eb.p + ze * k, k))
 }
 
-fn laser_plane_p(
-    t_eb: &Frame,
-    o: &Vector3<f64>,
-    x: &Vector3<f64>,
-    z: &Vector3<f64>,
-) -> Matrix6<f64> {
+fn laser_plane_p(t_eb: &Frame, o: &Vector3<f64>, x: &Vector3<f64>, z: &Vector3<f64>) -> Matrix6<f64> {
     let mut p = Matrix6::zeros();
     let ze = t_eb.r.column(2).into_owned();
     let den = z.dot(&ze);
@@ -113,10 +97,8 @@ fn laser_plane_p(
     let m_rot = zr_t * s * (z.dot(&(o - t_eb.p)) / (den * den));
     // N = z_e M + [I | -K S(z_e)]  (3 x 6)
     let mut n = nalgebra::SMatrix::<f64, 3, 6>::zeros();
-    n.fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(ze * m_lin + Matrix3::identity()));
-    n.fixed_view_mut::<3, 3>(0, 3)
-        .copy_from(&(ze * m_rot - s * k));
+    n.fixed_view_mut::<3, 3>(0, 0).copy_from(&(ze * m_lin + Matrix3::identity()));
+    n.fixed_view_mut::<3, 3>(0, 3).copy_from(&(ze * m_rot - s * k));
     let y = z.cross(x);
     let rt = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
     p.fixed_view_mut::<3, 6>(0, 0).copy_from(&(rt * n));

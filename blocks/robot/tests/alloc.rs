@@ -36,9 +36,7 @@ static GLOBAL: Counting = Counting;
 fn params(robot: &str, extra: Vec<(&'static str, ParamValue)>) -> Vec<(&'static str, ParamValue)> {
     let dir = common::robot_dir(robot);
     let s = |f: &str| ParamValue::Str(dir.join(f).to_string_lossy().into_owned());
-    let n = rexy_robot::model::load(&dir.join("dh.csv"), None, None)
-        .unwrap()
-        .joints() as i64;
+    let n = rexy_robot::model::load(&dir.join("dh.csv"), None, None).unwrap().joints() as i64;
     let mut v = vec![
         ("numOfJoints", ParamValue::Int(n)),
         ("DHpar_CSVfile", s("dh.csv")),
@@ -108,13 +106,7 @@ fn jog_and_critfcn_steps_allocate_nothing() {
     let extra = vec![("numOfObstacles", ParamValue::Int(2))];
     let mut h = Harness::new::<rexy_robot::CritFcn>(&params("robin2", extra), 0.02).unwrap();
     let mut def = nalgebra::DMatrix::<f64>::zeros(2, 7 + 9);
-    for (r, row) in [
-        [0.3, 0.2, 0.1, 1.0, 0.0, 0.0, 0.08],
-        [0.0, -0.3, 0.2, 0.0, 0.3, 1.0, 0.05],
-    ]
-    .iter()
-    .enumerate()
-    {
+    for (r, row) in [[0.3, 0.2, 0.1, 1.0, 0.0, 0.0, 0.08], [0.0, -0.3, 0.2, 0.0, 0.3, 1.0, 0.05]].iter().enumerate() {
         for (c, v) in row.iter().enumerate() {
             def[(r, c)] = *v;
         }
@@ -126,9 +118,7 @@ fn jog_and_critfcn_steps_allocate_nothing() {
     h.set_real("limitAvoidance_gain", 1.0);
     h.set_real("ObstacleAvoidance_gain", 1.0);
     let allocs = count(&mut h, 500, |h, i| {
-        let q: Vec<f64> = (0..8)
-            .map(|k| 0.3 * ((i + k) as f64 * 0.01).sin())
-            .collect();
+        let q: Vec<f64> = (0..8).map(|k| 0.3 * ((i + k) as f64 * 0.01).sin()).collect();
         h.set_vector("Q", &q);
     });
     assert_eq!(allocs, 0, "critFcn step allocated {allocs} times");

@@ -11,9 +11,7 @@ use rexy_runtime::{ParamValue, Value};
 fn harness(robot: &str, obstacles: i64) -> Harness {
     let dir = common::robot_dir(robot);
     let s = |f: &str| ParamValue::Str(dir.join(f).to_string_lossy().into_owned());
-    let n = rexy_robot::model::load(&dir.join("dh.csv"), None, None)
-        .unwrap()
-        .joints() as i64;
+    let n = rexy_robot::model::load(&dir.join("dh.csv"), None, None).unwrap().joints() as i64;
     let p = vec![
         ("numOfJoints", ParamValue::Int(n)),
         ("DHpar_CSVfile", s("dh.csv")),
@@ -41,12 +39,9 @@ fn joint_limit_objective_is_eq_10() {
     let q = [0.3, -0.5, 0.2, 1.1, -0.4, 0.7, 0.1];
     let w = w_at(&mut h, &q);
     let n = 7.0;
-    let expect: f64 = -lim
-        .iter()
-        .zip(q)
-        .map(|(l, qi)| ((qi - 0.5 * (l.qmin + l.qmax)) / (l.qmax - l.qmin)).powi(2))
-        .sum::<f64>()
-        / (2.0 * n);
+    let expect: f64 =
+        -lim.iter().zip(q).map(|(l, qi)| ((qi - 0.5 * (l.qmin + l.qmax)) / (l.qmax - l.qmin)).powi(2)).sum::<f64>()
+            / (2.0 * n);
     assert!((w - expect).abs() < 1e-15);
     let g = h.vector("critFcn_dW_dQ").to_vec();
     for i in 0..7 {
@@ -62,33 +57,17 @@ fn joint_limit_objective_is_eq_10() {
     h.set_vector("Q", &q);
     h.step();
     assert!(h.vector("critFcn_dW_dQ")[1..].iter().all(|g| *g == 0.0));
-    assert!(
-        h.vector("critFcn_dW_dQ")[0] < 0.0,
-        "q1 above mid-range: the gradient points down"
-    );
+    assert!(h.vector("critFcn_dW_dQ")[0] < 0.0, "q1 above mid-range: the gradient points down");
 }
 
 #[test]
 fn segment_to_axis_distance() {
     let c = Vector3::zeros();
     let u = Vector3::z();
-    let d = segment_line_distance(
-        &Vector3::new(1.0, 0.0, 0.0),
-        &Vector3::new(1.0, 2.0, 5.0),
-        &c,
-        &u,
-    );
+    let d = segment_line_distance(&Vector3::new(1.0, 0.0, 0.0), &Vector3::new(1.0, 2.0, 5.0), &c, &u);
     assert!((d - 1.0).abs() < 1e-15);
-    let d = segment_line_distance(
-        &Vector3::new(-1.0, 0.5, 3.0),
-        &Vector3::new(1.0, 0.5, -2.0),
-        &c,
-        &u,
-    );
-    assert!(
-        (d - 0.5).abs() < 1e-15,
-        "crosses over the axis at distance 0.5: {d}"
-    );
+    let d = segment_line_distance(&Vector3::new(-1.0, 0.5, 3.0), &Vector3::new(1.0, 0.5, -2.0), &c, &u);
+    assert!((d - 0.5).abs() < 1e-15, "crosses over the axis at distance 0.5: {d}");
 }
 
 #[test]
@@ -117,24 +96,15 @@ fn obstacle_objective_grows_with_distance_and_its_gradient_matches() {
         qp[i] += 1e-5;
         qm[i] -= 1e-5;
         let fd = (w_at(&mut h, &qp) - w_at(&mut h, &qm)) / 2e-5;
-        assert!(
-            (g[i] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
-            "joint {i}: {} vs {fd}",
-            g[i]
-        );
+        assert!((g[i] - fd).abs() < 1e-5 * (1.0 + fd.abs()), "joint {i}: {} vs {fd}", g[i]);
     }
     // A small step along the gradient raises W and the clearance.
-    let qs: Vec<f64> = q
-        .iter()
-        .zip(&g)
-        .map(|(qi, gi)| qi + 1e-3 * gi / g.iter().map(|x| x * x).sum::<f64>().sqrt())
-        .collect();
+    let qs: Vec<f64> =
+        q.iter().zip(&g).map(|(qi, gi)| qi + 1e-3 * gi / g.iter().map(|x| x * x).sum::<f64>().sqrt()).collect();
     let w2 = w_at(&mut h, &qs);
     assert!(w2 > w, "{w2} > {w}");
     // The scene copy of the obstacles.
-    let Value::Matrix(out) = h.output("obstacles") else {
-        panic!()
-    };
+    let Value::Matrix(out) = h.output("obstacles") else { panic!() };
     assert_eq!(*out, def);
     // Moving the cylinder further away raises W.
     def[(0, 0)] = 1.5;

@@ -80,20 +80,12 @@ fn mutate(text: &str, edits: &[(u8, usize, usize)]) -> String {
                     let end = line[s..]
                         .find(|c: char| !(c.is_alphanumeric() || c == '.' || c == '-' || c == '_'))
                         .map_or(line.len(), |e| s + e);
-                    lines[i] = format!(
-                        "{}{}{}",
-                        &line[..s],
-                        WEIRD[what % WEIRD.len()],
-                        &line[end..]
-                    );
+                    lines[i] = format!("{}{}{}", &line[..s], WEIRD[what % WEIRD.len()], &line[end..]);
                 }
             }
             _ => {
                 let line = &lines[i];
-                let cut = line
-                    .char_indices()
-                    .nth(what % (line.chars().count() + 1))
-                    .map_or(line.len(), |c| c.0);
+                let cut = line.char_indices().nth(what % (line.chars().count() + 1)).map_or(line.len(), |c| c.0);
                 lines[i] = line[..cut].to_string();
             }
         }

@@ -30,18 +30,9 @@ impl RunRecorder for Probe {
             .blocks
             .iter()
             .find(|b| b.name == self.block)
-            .map(|b| {
-                b.outputs
-                    .iter()
-                    .enumerate()
-                    .map(|(i, (n, _))| (*n, b.first_signal + i))
-                    .collect()
-            })
+            .map(|b| b.outputs.iter().enumerate().map(|(i, (n, _))| (*n, b.first_signal + i)).collect())
             .unwrap_or_default();
-        Box::new(ProbeTask {
-            outputs,
-            trace: self.trace.clone(),
-        })
+        Box::new(ProbeTask { outputs, trace: self.trace.clone() })
     }
     fn finish(&mut self, _stats: &RunStats) -> Result<(), String> {
         Ok(())
@@ -51,11 +42,7 @@ impl RunRecorder for Probe {
 impl TaskRecorder for ProbeTask {
     fn record(&mut self, info: &TickInfo, signals: &[Value]) {
         if !self.outputs.is_empty() {
-            let v = self
-                .outputs
-                .iter()
-                .map(|(n, s)| (*n, signals[*s].clone()))
-                .collect();
+            let v = self.outputs.iter().map(|(n, s)| (*n, signals[*s].clone())).collect();
             self.trace.lock().unwrap().push((info.t_ns, v));
         }
     }
@@ -65,24 +52,11 @@ fn run(diagram: &str, block: &'static str, seconds: u64) -> Vec<(u64, Vec<(&'sta
     let mut r = Registry::new();
     rexy_std::register(&mut r);
     rexy_robot::register(&mut r);
-    let path: PathBuf = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../diagrams")
-        .join(diagram);
+    let path: PathBuf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../diagrams").join(diagram);
     let plan = load_file(&path, &r).unwrap_or_else(|e| panic!("{e}"));
     let trace: Trace = Arc::default();
-    let opts = RunOptions {
-        duration_ns: Some(seconds * 1_000_000_000),
-        ..RunOptions::default()
-    };
-    run_sim(
-        plan,
-        &opts,
-        Some(Box::new(Probe {
-            block,
-            trace: trace.clone(),
-        })),
-    )
-    .unwrap();
+    let opts = RunOptions { duration_ns: Some(seconds * 1_000_000_000), ..RunOptions::default() };
+    run_sim(plan, &opts, Some(Box::new(Probe { block, trace: trace.clone() }))).unwrap();
     Arc::try_unwrap(trace).unwrap().into_inner().unwrap()
 }
 
@@ -97,19 +71,10 @@ fn check_safe(trace: &[(u64, Vec<(&'static str, Value)>)], robot: &str) {
         let q = get(o, "Q").as_slice();
         let dq = get(o, "dQ").as_slice();
         for (i, l) in lim.iter().enumerate() {
-            assert!(
-                q[i] >= l.qmin && q[i] <= l.qmax,
-                "t = {t}: joint {i} outside its limits"
-            );
-            assert!(
-                dq[i].abs() <= l.dqmax.unwrap(),
-                "t = {t}: joint {i} too fast"
-            );
+            assert!(q[i] >= l.qmin && q[i] <= l.qmax, "t = {t}: joint {i} outside its limits");
+            assert!(dq[i].abs() <= l.dqmax.unwrap(), "t = {t}: joint {i} too fast");
         }
-        assert!(
-            o.iter().all(|(_, v)| v.is_finite()),
-            "t = {t}: a non-finite output"
-        );
+        assert!(o.iter().all(|(_, v)| v.is_finite()), "t = {t}: a non-finite output");
     }
 }
 
@@ -125,16 +90,10 @@ fn jog_iiwa_follows_the_script() {
     // the drift of the explicit Euler integration of Q (a few µm over 10 cm).
     let (a, b) = (x_at(1000), x_at(3000));
     assert!((b[2] - a[2] - 0.095).abs() < 1e-4, "dz = {}", b[2] - a[2]);
-    assert!(
-        (b[0] - a[0]).abs() < 1e-5 && (b[1] - a[1]).abs() < 1e-5,
-        "{a:?} -> {b:?}"
-    );
+    assert!((b[0] - a[0]).abs() < 1e-5 && (b[1] - a[1]).abs() < 1e-5, "{a:?} -> {b:?}");
     // 3.0-3.2 s: vz ramps out (+5 mm) while vx ramps in (-5 mm).
     let c = x_at(3200);
-    assert!(
-        (c[2] - b[2] - 0.005).abs() < 1e-4 && (c[0] - b[0] + 0.005).abs() < 1e-4,
-        "{b:?} -> {c:?}"
-    );
+    assert!((c[2] - b[2] - 0.005).abs() < 1e-4 && (c[0] - b[0] + 0.005).abs() < 1e-4, "{b:?} -> {c:?}");
     // Released at the end: the arm stands still.
     assert_eq!(x_at(8500), x_at(8999));
 }
@@ -145,25 +104,16 @@ fn jog_robin1_draws_a_closed_square_with_the_laser() {
     check_safe(&trace, "robin1");
     let robot = common::shipped("robin1");
     let kin = rexy_robot::kin::Kin::<6>::new(&robot).unwrap();
-    let (o, z) = (
-        nalgebra::Vector3::new(0.6, 0.0, 0.0),
-        nalgebra::Vector3::new(-1.0, 0.0, 0.0),
-    );
+    let (o, z) = (nalgebra::Vector3::new(0.6, 0.0, 0.0), nalgebra::Vector3::new(-1.0, 0.0, 0.0));
     let spot = |k: usize| {
         let q = nalgebra::SVector::<f64, 6>::from_column_slice(get(&trace[k].1, "Q").as_slice());
         laser_spot(&kin.fk(&q), &o, &z).unwrap().0
     };
     let s0 = spot(0);
     let s1 = spot(3000); // 3 s into the first side: 2 mm of ramp + 2 cm/s x 2.8 s along -y world
-    assert!(
-        (s1[1] - s0[1] + 0.058).abs() < 1e-3 && (s1[2] - s0[2]).abs() < 1e-3,
-        "{s0} -> {s1}"
-    );
+    assert!((s1[1] - s0[1] + 0.058).abs() < 1e-3 && (s1[2] - s0[2]).abs() < 1e-3, "{s0} -> {s1}");
     let s_end = spot(12_999);
-    assert!(
-        (s_end - s0).norm() < 1e-3,
-        "the square closes: {s0} -> {s_end}"
-    );
+    assert!((s_end - s0).norm() < 1e-3, "the square closes: {s0} -> {s_end}");
     // The joints moved in the null space too (4 redundant DoFs, joint-limit objective).
     assert!(trace.iter().all(|(_, o)| get(o, "iE").as_int() == 0));
 }
@@ -185,10 +135,7 @@ fn jog_robin2_keeps_clear_of_the_inlet_pipes() {
     assert_eq!(crit.len(), 450);
     for (t, o) in &crit {
         assert!(get(o, "critFcn_W").as_real().is_finite());
-        assert!(
-            get(o, "minClearance").as_real() > 0.0,
-            "t = {t}: a link touches an inlet pipe"
-        );
+        assert!(get(o, "minClearance").as_real() > 0.0, "t = {t}: a link touches an inlet pipe");
     }
     // critFcn's gradient reached JOG: the objective is not left where it started.
     let w0 = get(&crit[1].1, "critFcn_W").as_real();

@@ -17,15 +17,7 @@ fn min_norm_equals_svd_pseudo_inverse_in_every_mode() {
     let dx = [0.1, -0.2, 0.05, 0.3, -0.1, 0.2];
     for mode in [JogMode::World, JogMode::Tool, JogMode::WorldTool] {
         for m in 1..=6 {
-            let jog = AnyJog::new(
-                &robot,
-                JogParams {
-                    ctrl_dofs: m,
-                    mode,
-                    ..JogParams::default()
-                },
-            )
-            .unwrap();
+            let jog = AnyJog::new(&robot, JogParams { ctrl_dofs: m, mode, ..JogParams::default() }).unwrap();
             let (dq, t) = jog.min_norm(&q, &dx[..m], &[]).unwrap();
             // Reference: J_e^b from the kinematics, rotated into the jog frame, SVD pinv.
             let kin = rexy_robot::kin::AnyKin::new(&robot).unwrap();
@@ -35,18 +27,15 @@ fn min_norm_equals_svd_pseudo_inverse_in_every_mode() {
             let rt = t.r.transpose();
             let mut jf = j.clone();
             if mode == JogMode::Tool {
-                jf.view_mut((0, 0), (3, 7)).copy_from(
-                    &(DMatrix::from_column_slice(3, 3, rt.as_slice()) * j.view((0, 0), (3, 7))),
-                );
+                jf.view_mut((0, 0), (3, 7))
+                    .copy_from(&(DMatrix::from_column_slice(3, 3, rt.as_slice()) * j.view((0, 0), (3, 7))));
             }
             if mode != JogMode::World {
-                jf.view_mut((3, 0), (3, 7)).copy_from(
-                    &(DMatrix::from_column_slice(3, 3, rt.as_slice()) * j.view((3, 0), (3, 7))),
-                );
+                jf.view_mut((3, 0), (3, 7))
+                    .copy_from(&(DMatrix::from_column_slice(3, 3, rt.as_slice()) * j.view((3, 0), (3, 7))));
             }
             let jm = jf.rows(0, m).into_owned();
-            let reference =
-                jm.pseudo_inverse(1e-12).unwrap() * DMatrix::from_column_slice(m, 1, &dx[..m]);
+            let reference = jm.pseudo_inverse(1e-12).unwrap() * DMatrix::from_column_slice(m, 1, &dx[..m]);
             for k in 0..7 {
                 assert!(
                     (dq[k] - reference[k]).abs() < 1e-10,
@@ -63,22 +52,8 @@ fn min_norm_equals_svd_pseudo_inverse_in_every_mode() {
 fn user_mode_uses_p_times_jacobian() {
     let robot = common::shipped("robin2");
     let q = [0.2, 0.3, -0.4, 0.5, 0.1, -0.3, 0.2, 0.1];
-    let p = Matrix6::<f64>::from_fn(|i, k| {
-        if i == k {
-            1.0
-        } else {
-            0.1 * ((i + 2 * k) as f64).sin()
-        }
-    });
-    let jog = AnyJog::new(
-        &robot,
-        JogParams {
-            ctrl_dofs: 4,
-            mode: JogMode::User,
-            ..JogParams::default()
-        },
-    )
-    .unwrap();
+    let p = Matrix6::<f64>::from_fn(|i, k| if i == k { 1.0 } else { 0.1 * ((i + 2 * k) as f64).sin() });
+    let jog = AnyJog::new(&robot, JogParams { ctrl_dofs: 4, mode: JogMode::User, ..JogParams::default() }).unwrap();
     let dx = [0.01, 0.02, -0.01, 0.1];
     let (dq, _) = jog.min_norm(&q, &dx, p.as_slice()).unwrap();
     let kin = rexy_robot::kin::AnyKin::new(&robot).unwrap();
@@ -94,14 +69,7 @@ fn user_mode_uses_p_times_jacobian() {
 #[test]
 fn joint_lands_on_its_limit_stops_and_backs_out() {
     let robot = common::shipped("iiwa7");
-    let mut jog = JogCore::<7>::new(
-        &robot,
-        JogParams {
-            ctrl_dofs: 6,
-            ..JogParams::default()
-        },
-    )
-    .unwrap();
+    let mut jog = JogCore::<7>::new(&robot, JogParams { ctrl_dofs: 6, ..JogParams::default() }).unwrap();
     let qmax3 = jog.qmax[3];
     let q0 = SVector::<f64, 7>::from([0.1, 0.4, 0.0, qmax3 - 0.05, 0.2, -0.5, 0.1]);
     jog.set_q(&q0);
@@ -113,11 +81,7 @@ fn joint_lands_on_its_limit_stops_and_backs_out() {
     let mut reached = false;
     for _ in 0..2000 {
         let o = *jog.step(&input(&twist), 0.01);
-        assert!(
-            o.q[3] <= qmax3,
-            "joint 4 passed its limit: {} > {qmax3}",
-            o.q[3]
-        );
+        assert!(o.q[3] <= qmax3, "joint 4 passed its limit: {} > {qmax3}", o.q[3]);
         reached |= o.status == Status::JointLimitReached;
         if o.status == Status::JointLimitStop {
             assert_eq!(o.joint, 4);
@@ -131,10 +95,7 @@ fn joint_lands_on_its_limit_stops_and_backs_out() {
     assert!(reached && stopped);
     let q_stop = *jog.q();
     for _ in 0..10 {
-        assert_eq!(
-            jog.step(&input(&twist), 0.01).status,
-            Status::JointLimitStop
-        );
+        assert_eq!(jog.step(&input(&twist), 0.01).status, Status::JointLimitStop);
     }
     assert_eq!(*jog.q(), q_stop);
     let back: Vec<f64> = twist.iter().map(|v| -v).collect();
@@ -148,50 +109,18 @@ fn joint_lands_on_its_limit_stops_and_backs_out() {
 #[test]
 fn non_finite_inputs_stop_keep_q_and_set_ie() {
     let robot = common::shipped("industrial6");
-    let mut jog = JogCore::<6>::new(
-        &robot,
-        JogParams {
-            optimize: true,
-            ..JogParams::default()
-        },
-    )
-    .unwrap();
+    let mut jog = JogCore::<6>::new(&robot, JogParams { optimize: true, ..JogParams::default() }).unwrap();
     jog.set_q(&SVector::from([0.1, -0.3, 0.4, 0.2, 0.7, 0.1]));
     let dx = [0.05, 0.0, 0.0, 0.0, 0.0, 0.0];
     let g = [0.0; 6];
     for _ in 0..5 {
-        jog.step(
-            &JogInput {
-                dw_dq: &g,
-                ..input(&dx)
-            },
-            0.01,
-        );
+        jog.step(&JogInput { dw_dq: &g, ..input(&dx) }, 0.01);
     }
     let q_good = *jog.q();
     let cases: [(JogInput<'_>, i64); 3] = [
-        (
-            JogInput {
-                dw_dq: &g,
-                ..input(&[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0])
-            },
-            err::DX_NOT_FINITE,
-        ),
-        (
-            JogInput {
-                dw_dq: &[0.0, f64::INFINITY, 0.0, 0.0, 0.0, 0.0],
-                ..input(&dx)
-            },
-            err::GRADIENT_NOT_FINITE,
-        ),
-        (
-            JogInput {
-                dw_dq: &g,
-                critfcn_w: f64::NAN,
-                ..input(&dx)
-            },
-            err::GRADIENT_NOT_FINITE,
-        ),
+        (JogInput { dw_dq: &g, ..input(&[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]) }, err::DX_NOT_FINITE),
+        (JogInput { dw_dq: &[0.0, f64::INFINITY, 0.0, 0.0, 0.0, 0.0], ..input(&dx) }, err::GRADIENT_NOT_FINITE),
+        (JogInput { dw_dq: &g, critfcn_w: f64::NAN, ..input(&dx) }, err::GRADIENT_NOT_FINITE),
     ];
     for (inp, code) in cases {
         let o = *jog.step(&inp, 0.01);
@@ -201,25 +130,11 @@ fn non_finite_inputs_stop_keep_q_and_set_ie() {
         assert_eq!(o.q, q_good);
         assert!(o.x.iter().all(|v| v.is_finite()));
     }
-    let o = *jog.step(
-        &JogInput {
-            dw_dq: &g,
-            ..input(&dx)
-        },
-        0.01,
-    );
+    let o = *jog.step(&JogInput { dw_dq: &g, ..input(&dx) }, 0.01);
     assert_eq!(o.ie, err::NONE);
     assert!(o.dq.norm() > 0.0);
     // A non-finite Q_init at RESET keeps the last good Q.
-    let o = *jog.step(
-        &JogInput {
-            reset: true,
-            q_init: &[f64::NAN; 6],
-            dw_dq: &g,
-            ..input(&dx)
-        },
-        0.01,
-    );
+    let o = *jog.step(&JogInput { reset: true, q_init: &[f64::NAN; 6], dw_dq: &g, ..input(&dx) }, 0.01);
     assert_eq!(o.ie, err::Q_INIT_NOT_FINITE);
     assert!(o.q.iter().all(|v| v.is_finite()));
 }
@@ -230,46 +145,21 @@ fn reset_enable_and_int_stop() {
     let mut jog = JogCore::<6>::new(&robot, JogParams::default()).unwrap();
     let q_init = [0.1, -0.3, 0.4, 0.2, 0.7, 0.1];
     let dx = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0];
-    let o = *jog.step(
-        &JogInput {
-            q_init: &q_init,
-            ..input(&dx)
-        },
-        0.01,
-    );
+    let o = *jog.step(&JogInput { q_init: &q_init, ..input(&dx) }, 0.01);
     // The first step takes Q_init and computes dQ there; the next integrates it.
     assert_eq!(o.q, SVector::from(q_init));
     assert!(o.dq.norm() > 0.0);
     let expect: SVector<f64, 6> = SVector::from(q_init) + o.dq * 0.01;
     let o = *jog.step(&input(&dx), 0.01);
     assert!((o.q - expect).norm() < 1e-15);
-    let o = *jog.step(
-        &JogInput {
-            enable: false,
-            ..input(&dx)
-        },
-        0.01,
-    );
+    let o = *jog.step(&JogInput { enable: false, ..input(&dx) }, 0.01);
     assert_eq!(o.status, Status::Disabled);
     assert_eq!(o.dq.norm(), 0.0);
     let before = *jog.q();
-    let o = *jog.step(
-        &JogInput {
-            int_stop: true,
-            ..input(&dx)
-        },
-        0.01,
-    );
+    let o = *jog.step(&JogInput { int_stop: true, ..input(&dx) }, 0.01);
     assert!(o.dq.norm() > 0.0, "dQ is still computed");
     assert_eq!(*jog.q(), before, "but Q is not integrated");
-    let o = *jog.step(
-        &JogInput {
-            reset: true,
-            q_init: &q_init,
-            ..input(&dx)
-        },
-        0.01,
-    );
+    let o = *jog.step(&JogInput { reset: true, q_init: &q_init, ..input(&dx) }, 0.01);
     assert_eq!(o.q, SVector::from(q_init));
     assert_eq!(o.dq.norm(), 0.0);
 }
@@ -284,21 +174,13 @@ fn velocity_limit_scales_dx_and_names_the_joint() {
     assert_eq!(o.status, Status::VelocityLimited);
     assert!(o.factor < 1.0 && o.factor > 0.0);
     let i = o.joint - 1;
-    assert!(
-        (o.dq[i].abs() - jog.dqmax[i]).abs() < 1e-12,
-        "the limiting joint runs at its dqmax"
-    );
+    assert!((o.dq[i].abs() - jog.dqmax[i]).abs() < 1e-12, "the limiting joint runs at its dqmax");
 }
 
 #[test]
 fn damped_least_squares_stays_finite_and_limited_at_an_exact_singularity() {
     let robot = common::shipped("industrial6");
-    let params = JogParams {
-        dls_lambda: 0.1,
-        dls_sigma: 0.1,
-        check_singularity: false,
-        ..JogParams::default()
-    };
+    let params = JogParams { dls_lambda: 0.1, dls_sigma: 0.1, check_singularity: false, ..JogParams::default() };
     let mut jog = JogCore::<6>::new(&robot, params).unwrap();
     jog.set_q(&SVector::from([0.0, -0.3, 0.3, 0.0, 0.0, 0.0])); // q5 = 0: wrist singular
     let o = *jog.step(&input(&[0.0, 0.0, 0.0, 0.2, 0.3, 0.1]), 0.01);
@@ -312,9 +194,7 @@ fn damped_least_squares_stays_finite_and_limited_at_an_exact_singularity() {
 fn block_params(robot: &str, extra: &[(&str, ParamValue)]) -> Vec<(&'static str, ParamValue)> {
     let dir = common::robot_dir(robot);
     let s = |f: &str| ParamValue::Str(dir.join(f).to_string_lossy().into_owned());
-    let n = rexy_robot::model::load(&dir.join("dh.csv"), None, None)
-        .unwrap()
-        .joints() as i64;
+    let n = rexy_robot::model::load(&dir.join("dh.csv"), None, None).unwrap().joints() as i64;
     let mut v: Vec<(&'static str, ParamValue)> = vec![
         ("numOfJoints", ParamValue::Int(n)),
         ("DHpar_CSVfile", s("dh.csv")),
@@ -343,59 +223,33 @@ fn jog_block_through_the_harness() {
         h.step();
     }
     let z1 = h.vector("X")[2];
-    assert!(
-        (z1 - z0 - 0.1 * 0.1).abs() < 1e-4,
-        "moved up 1 cm in 0.1 s: {}",
-        z1 - z0
-    );
+    assert!((z1 - z0 - 0.1 * 0.1).abs() < 1e-4, "moved up 1 cm in 0.1 s: {}", z1 - z0);
     assert_eq!(h.int("iE"), 0);
     assert_eq!(h.int("iStatus"), 0);
-    let Value::Matrix(dh) = h.output("DHpar") else {
-        panic!()
-    };
+    let Value::Matrix(dh) = h.output("DHpar") else { panic!() };
     assert_eq!(dh.shape(), (7, 5));
     assert_eq!(dh[(2, 0)], 0.4);
-    let Value::Matrix(t) = h.output("T_eb") else {
-        panic!()
-    };
+    let Value::Matrix(t) = h.output("T_eb") else { panic!() };
     assert!((t[(2, 3)] - z1).abs() < 1e-15);
-    let Value::Matrix(l) = h.output("jointsLimits") else {
-        panic!()
-    };
+    let Value::Matrix(l) = h.output("jointsLimits") else { panic!() };
     assert!((l[(6, 1)] - 175f64.to_radians()).abs() < 1e-12);
 }
 
 #[test]
 fn jog_block_rejects_bad_parameters_and_files() {
-    let e = Harness::new::<rexy_robot::Jog>(
-        &block_params("iiwa7", &[("numOfJoints", ParamValue::Int(6))]),
-        0.001,
-    )
-    .err()
-    .unwrap();
-    assert!(
-        e.to_string().contains("7 joint rows, but numOfJoints is 6"),
-        "{e}"
-    );
+    let e = Harness::new::<rexy_robot::Jog>(&block_params("iiwa7", &[("numOfJoints", ParamValue::Int(6))]), 0.001)
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("7 joint rows, but numOfJoints is 6"), "{e}");
     assert!(e.to_string().contains("dh.csv:"), "{e}");
-    let e = Harness::new::<rexy_robot::Jog>(
-        &block_params("robin1", &[("JOGmode", ParamValue::Int(7))]),
-        0.001,
-    )
-    .err()
-    .unwrap();
+    let e = Harness::new::<rexy_robot::Jog>(&block_params("robin1", &[("JOGmode", ParamValue::Int(7))]), 0.001)
+        .err()
+        .unwrap();
     assert!(e.to_string().contains("JOGmode"), "{e}");
     let mut p = block_params("robin1", &[]);
     p[0] = ("numOfJoints", ParamValue::Int(3));
-    p[1] = (
-        "DHpar_CSVfile",
-        ParamValue::Str(
-            common::robot_dir("robin1")
-                .join("nope.csv")
-                .to_string_lossy()
-                .into_owned(),
-        ),
-    );
+    p[1] =
+        ("DHpar_CSVfile", ParamValue::Str(common::robot_dir("robin1").join("nope.csv").to_string_lossy().into_owned()));
     let e = Harness::new::<rexy_robot::Jog>(&p, 0.001).err().unwrap();
     assert!(e.to_string().contains("cannot read"), "{e}");
 }
@@ -417,10 +271,7 @@ fn q_init_outside_the_limits_never_jumps() {
         jog.kin.fk_jac(jog.q(), &mut j);
         let sign = if k < 100 { 1.0 } else { -1.0 };
         let twist: Vec<f64> = (j.column(3) * sign).iter().copied().collect();
-        let inp = JogInput {
-            q_init: &q_init,
-            ..input(&twist)
-        };
+        let inp = JogInput { q_init: &q_init, ..input(&twist) };
         let o = *jog.step(&inp, ts);
         if let Some(p) = prev {
             for i in 0..7 {
@@ -436,8 +287,5 @@ fn q_init_outside_the_limits_never_jumps() {
         }
         prev = Some(o.q);
     }
-    assert!(
-        jog.q()[3] <= qmax[3],
-        "commanded back, joint 4 is inside again"
-    );
+    assert!(jog.q()[3] <= qmax[3], "commanded back, joint 4 is inside again");
 }

@@ -9,14 +9,7 @@ use rexy_robot::model::{Compensation, DhRow, JointType, Pose, Robot};
 
 use common::shipped;
 
-pub const ROBOTS: &[&str] = &[
-    "industrial6",
-    "iiwa7",
-    "robin1",
-    "robin2",
-    "gantry6p",
-    "snake9",
-];
+pub const ROBOTS: &[&str] = &["industrial6", "iiwa7", "robin1", "robin2", "gantry6p", "snake9"];
 
 /// Finite-difference Jacobian (central, step h) of `T_e^b` with respect to `q`.
 fn fd_jacobian(kin: &AnyKin, q: &[f64], h: f64) -> Vec<[f64; 6]> {
@@ -51,9 +44,7 @@ fn fd_jacobian(kin: &AnyKin, q: &[f64], h: f64) -> Vec<[f64; 6]> {
 fn jacobian_matches_finite_differences_on_every_shipped_robot() {
     let mut seed = 12345u64;
     let mut rnd = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     };
     for name in ROBOTS {
@@ -68,10 +59,7 @@ fn jacobian_matches_finite_differences_on_every_shipped_robot() {
             for c in 0..n {
                 for r in 0..6 {
                     let (a, b) = (jac[c * 6 + r], fd[c][r]);
-                    assert!(
-                        (a - b).abs() < 1e-7,
-                        "{name}: J[{r}][{c}] = {a}, finite differences {b}"
-                    );
+                    assert!((a - b).abs() < 1e-7, "{name}: J[{r}][{c}] = {a}, finite differences {b}");
                 }
             }
         }
@@ -80,14 +68,7 @@ fn jacobian_matches_finite_differences_on_every_shipped_robot() {
 
 #[test]
 fn shipped_robots_have_the_documented_joint_types() {
-    assert_eq!(
-        shipped("gantry6p")
-            .dh
-            .iter()
-            .filter(|r| r.kind == JointType::Prismatic)
-            .count(),
-        3
-    );
+    assert_eq!(shipped("gantry6p").dh.iter().filter(|r| r.kind == JointType::Prismatic).count(), 3);
     assert_eq!(shipped("snake9").joints(), 9);
     assert_eq!(shipped("iiwa7").joints(), 7);
     assert_eq!(shipped("robin1").joints(), 6);
@@ -95,24 +76,14 @@ fn shipped_robots_have_the_documented_joint_types() {
 }
 
 fn row(d: f64, a: f64, alpha: f64, kind: JointType) -> DhRow {
-    DhRow {
-        d,
-        a,
-        alpha,
-        theta: 0.0,
-        kind,
-        label: String::new(),
-    }
+    DhRow { d, a, alpha, theta: 0.0, kind, label: String::new() }
 }
 
 #[test]
 fn planar_two_link_closed_form() {
     let (l1, l2) = (0.7, 0.4);
     let robot = Robot {
-        dh: vec![
-            row(0.0, l1, 0.0, JointType::Revolute),
-            row(0.0, l2, 0.0, JointType::Revolute),
-        ],
+        dh: vec![row(0.0, l1, 0.0, JointType::Revolute), row(0.0, l2, 0.0, JointType::Revolute)],
         comp: Compensation::default(),
         limits: None,
     };
@@ -143,21 +114,10 @@ fn planar_two_link_closed_form() {
 #[test]
 fn prismatic_joint_moves_along_its_axis_and_compensation_applies() {
     let robot = Robot {
-        dh: vec![row(
-            0.5,
-            0.0,
-            std::f64::consts::FRAC_PI_2,
-            JointType::Prismatic,
-        )],
+        dh: vec![row(0.5, 0.0, std::f64::consts::FRAC_PI_2, JointType::Prismatic)],
         comp: Compensation {
-            base: Pose {
-                xyz: [1.0, 2.0, 3.0],
-                zyx: [std::f64::consts::FRAC_PI_2, 0.0, 0.0],
-            },
-            end_eff: Pose {
-                xyz: [0.0, 0.0, 0.1],
-                zyx: [0.0, 0.0, 0.0],
-            },
+            base: Pose { xyz: [1.0, 2.0, 3.0], zyx: [std::f64::consts::FRAC_PI_2, 0.0, 0.0] },
+            end_eff: Pose { xyz: [0.0, 0.0, 0.1], zyx: [0.0, 0.0, 0.0] },
         },
         limits: None,
     };
@@ -166,11 +126,7 @@ fn prismatic_joint_moves_along_its_axis_and_compensation_applies() {
     let t: Frame = kin.fk_jac(&SVector::from([0.25]), &mut j);
     // Base z is world z; the joint slides 0.75 m up; the tool offset is along the rotated z
     // (after Rx(pi/2): -y of frame 0, which is +x in the world after Rz(pi/2)).
-    assert!(
-        (t.p - Vector3::new(1.1, 2.0, 3.75)).norm() < 1e-12,
-        "{}",
-        t.p
-    );
+    assert!((t.p - Vector3::new(1.1, 2.0, 3.75)).norm() < 1e-12, "{}", t.p);
     assert!((j.column(0) - SVector::<f64, 6>::from([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])).norm() < 1e-14);
 }
 

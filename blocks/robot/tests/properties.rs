@@ -34,12 +34,8 @@ struct Case {
 }
 
 fn joint() -> impl Strategy<Value = (DhRow, Limit, f64)> {
-    let alpha = prop_oneof![
-        Just(std::f64::consts::FRAC_PI_2),
-        Just(-std::f64::consts::FRAC_PI_2),
-        Just(0.0),
-        -3.0..3.0f64
-    ];
+    let alpha =
+        prop_oneof![Just(std::f64::consts::FRAC_PI_2), Just(-std::f64::consts::FRAC_PI_2), Just(0.0), -3.0..3.0f64];
     (
         -0.3..0.3f64,
         0.0..0.4f64,
@@ -54,40 +50,20 @@ fn joint() -> impl Strategy<Value = (DhRow, Limit, f64)> {
         prop_oneof![3 => 0.0..1.0f64, 1 => 0.0..0.005f64, 1 => 0.995..1.0f64],
     )
         .prop_map(|(d, a, alpha, theta, prismatic, lo, hi, dqmax, t)| {
-            let kind = if prismatic {
-                JointType::Prismatic
-            } else {
-                JointType::Revolute
-            };
+            let kind = if prismatic { JointType::Prismatic } else { JointType::Revolute };
             let scale = if prismatic { 0.5 } else { 2.5 };
             let (qmin, qmax) = (-lo * scale, hi * scale);
             let q0 = qmin + t * (qmax - qmin);
             (
-                DhRow {
-                    d,
-                    a,
-                    alpha,
-                    theta,
-                    kind,
-                    label: String::new(),
-                },
-                Limit {
-                    label: String::new(),
-                    qmin,
-                    qmax,
-                    dqmax,
-                },
+                DhRow { d, a, alpha, theta, kind, label: String::new() },
+                Limit { label: String::new(), qmin, qmax, dqmax },
                 q0,
             )
         })
 }
 
 fn pose() -> impl Strategy<Value = Pose> {
-    (
-        prop::array::uniform3(-0.5..0.5f64),
-        prop::array::uniform3(-3.0..3.0f64),
-    )
-        .prop_map(|(xyz, zyx)| Pose { xyz, zyx })
+    (prop::array::uniform3(-0.5..0.5f64), prop::array::uniform3(-3.0..3.0f64)).prop_map(|(xyz, zyx)| Pose { xyz, zyx })
 }
 
 fn case() -> impl Strategy<Value = Case> {
@@ -108,51 +84,36 @@ fn case() -> impl Strategy<Value = Case> {
                 (prop::bool::weighted(0.2), 0.02..0.6f64),
             )
         })
-        .prop_map(
-            |(
-                joints,
-                base,
-                end_eff,
+        .prop_map(|(joints, base, end_eff, m, mode, p32, p4, optimize, gain, mut commands, mags, (dls, factor_min))| {
+            let mut p = [0.0; 36];
+            for (k, v) in p32.iter().chain(p4.iter()).enumerate() {
+                p[k] = *v;
+            }
+            for i in 0..6 {
+                p[i * 6 + i] += 1.0;
+            }
+            for (c, mag) in commands.iter_mut().zip(mags) {
+                c.iter_mut().for_each(|v| *v *= mag);
+            }
+            let q0 = joints.iter().map(|j| j.2).collect();
+            let robot = Robot {
+                dh: joints.iter().map(|j| j.0.clone()).collect(),
+                comp: Compensation { base, end_eff },
+                limits: Some(joints.iter().map(|j| j.1.clone()).collect()),
+            };
+            Case {
+                robot,
+                q0,
                 m,
-                mode,
-                p32,
-                p4,
+                mode: JogMode::from_index(mode).unwrap(),
+                p,
                 optimize,
+                dls,
                 gain,
-                mut commands,
-                mags,
-                (dls, factor_min),
-            )| {
-                let mut p = [0.0; 36];
-                for (k, v) in p32.iter().chain(p4.iter()).enumerate() {
-                    p[k] = *v;
-                }
-                for i in 0..6 {
-                    p[i * 6 + i] += 1.0;
-                }
-                for (c, mag) in commands.iter_mut().zip(mags) {
-                    c.iter_mut().for_each(|v| *v *= mag);
-                }
-                let q0 = joints.iter().map(|j| j.2).collect();
-                let robot = Robot {
-                    dh: joints.iter().map(|j| j.0.clone()).collect(),
-                    comp: Compensation { base, end_eff },
-                    limits: Some(joints.iter().map(|j| j.1.clone()).collect()),
-                };
-                Case {
-                    robot,
-                    q0,
-                    m,
-                    mode: JogMode::from_index(mode).unwrap(),
-                    p,
-                    optimize,
-                    dls,
-                    gain,
-                    commands,
-                    factor_min,
-                }
-            },
-        )
+                commands,
+                factor_min,
+            }
+        })
 }
 
 fn skew_free_rotation(mode: JogMode, r: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
@@ -198,8 +159,7 @@ fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
         let q = *jog.q();
         // Eq. (10) gradient, as critFcn computes it, times a gain.
         let g = SVector::<f64, N>::from_fn(|i, _| {
-            -c.gain * (q[i] - 0.5 * (qmin[i] + qmax[i])) / (N as f64 * (qmax[i] - qmin[i]).powi(2))
-                * 50.0
+            -c.gain * (q[i] - 0.5 * (qmin[i] + qmax[i])) / (N as f64 * (qmax[i] - qmin[i]).powi(2)) * 50.0
         });
         let cmd = c.commands[(step / 50) % c.commands.len()];
         let inp = JogInput {
@@ -213,25 +173,10 @@ fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
             p: &c.p,
         };
         let o = *jog.step(&inp, TS);
-        prop_assert!(
-            o.q.iter()
-                .chain(o.dq.iter())
-                .chain(o.x.iter())
-                .all(|v| v.is_finite()),
-            "NaN at step {step}"
-        );
-        prop_assert!(
-            o.factor.is_finite()
-                && o.factor_singularity.is_finite()
-                && o.manipulability.is_finite()
-        );
+        prop_assert!(o.q.iter().chain(o.dq.iter()).chain(o.x.iter()).all(|v| v.is_finite()), "NaN at step {step}");
+        prop_assert!(o.factor.is_finite() && o.factor_singularity.is_finite() && o.manipulability.is_finite());
         for i in 0..N {
-            prop_assert!(
-                o.dq[i].abs() <= dqmax[i],
-                "joint {i}: |dq| = {} > {}",
-                o.dq[i].abs(),
-                dqmax[i]
-            );
+            prop_assert!(o.dq[i].abs() <= dqmax[i], "joint {i}: |dq| = {} > {}", o.dq[i].abs(), dqmax[i]);
             prop_assert!(
                 o.q[i] >= qmin[i] && o.q[i] <= qmax[i],
                 "joint {i}: q = {} outside [{}, {}]",
@@ -261,20 +206,14 @@ fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
             );
         }
         let in_region = o.factor_singularity < c.factor_min
-            || matches!(
-                o.status,
-                Status::SingularityStop | Status::SingularityLeaving
-            );
+            || matches!(o.status, Status::SingularityStop | Status::SingularityLeaving);
         let moves = o.dq.iter().any(|v| *v != 0.0);
         if in_region && moves {
             moved_in_stop_region += 1;
             // Only a predicted exit moves it (the joint-limit status takes precedence when a
             // joint lands on its limit on the way out).
             prop_assert!(
-                matches!(
-                    o.status,
-                    Status::SingularityLeaving | Status::JointLimitReached
-                ),
+                matches!(o.status, Status::SingularityLeaving | Status::JointLimitReached),
                 "moves in the stop region with status {:?}",
                 o.status
             );
@@ -286,10 +225,8 @@ fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
         let t = jog.kin.fk_jac(&o.q, &mut j);
         let (tr, rr) = skew_free_rotation(c.mode, &t.r);
         let mut jc = SMatrix::<f64, 6, N>::zeros();
-        jc.fixed_rows_mut::<3>(0)
-            .copy_from(&(tr * j.fixed_rows::<3>(0)));
-        jc.fixed_rows_mut::<3>(3)
-            .copy_from(&(rr * j.fixed_rows::<3>(3)));
+        jc.fixed_rows_mut::<3>(0).copy_from(&(tr * j.fixed_rows::<3>(0)));
+        jc.fixed_rows_mut::<3>(3).copy_from(&(rr * j.fixed_rows::<3>(3)));
         if c.mode == JogMode::User {
             jc = pm * j;
         }
@@ -304,11 +241,7 @@ fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
         // (it truncates below 1e-5 of the largest, as KDL does).
         let sv = DMatrix::from_fn(c.m, N, |r, k| jc[(r, k)]).singular_values();
         let smax = sv.max();
-        let kept = sv
-            .iter()
-            .copied()
-            .filter(|s| *s > 1e-5 * smax.max(1.0))
-            .fold(f64::INFINITY, f64::min);
+        let kept = sv.iter().copied().filter(|s| *s > 1e-5 * smax.max(1.0)).fold(f64::INFINITY, f64::min);
         let kappa = if kept.is_finite() { smax / kept } else { 1.0 };
         if o.dq.norm() > 0.0 {
             moved += 1;
@@ -328,10 +261,7 @@ fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
             );
         } else {
             prop_assert!(
-                matches!(
-                    o.status,
-                    Status::Ok | Status::SingularityStop | Status::JointLimitStop
-                ),
+                matches!(o.status, Status::Ok | Status::SingularityStop | Status::JointLimitStop),
                 "{:?}",
                 o.status
             );
@@ -341,10 +271,7 @@ fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
         if f.chol && o.factor_singularity >= 0.1 {
             let dn = solve::null_space(&jc, &f, &g);
             let e = (jc * dn).norm();
-            prop_assert!(
-                e <= 1e-9 * g.norm().max(1.0),
-                "null-space term moves the task by {e}"
-            );
+            prop_assert!(e <= 1e-9 * g.norm().max(1.0), "null-space term moves the task by {e}");
             // The same projection from an independent SVD pseudo-inverse of the m x N rows.
             let jd = DMatrix::from_fn(c.m, N, |r, k| jc[(r, k)]);
             let svd = jd.clone().svd(true, true);
@@ -354,10 +281,7 @@ fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
                 let pinv = svd.pseudo_inverse(1e-12).map_err(TestCaseError::fail)?;
                 let gd = DMatrix::from_column_slice(N, 1, g.as_slice());
                 let dn_ref = &gd - &pinv * (&jd * &gd);
-                let diff = (0..N)
-                    .map(|k| (dn[k] - dn_ref[k]).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
+                let diff = (0..N).map(|k| (dn[k] - dn_ref[k]).powi(2)).sum::<f64>().sqrt();
                 // A check against gross errors (a wrong projection is off by O(|g|)); the
                 // 1e-9 criterion is the one above. The core solves the normal equations
                 // (error ~ kappa^2), and nalgebra's SVD itself is only good to ~1e-9 here.
@@ -432,47 +356,24 @@ fn leaving_a_singularity_next_to_a_joint_limit_never_goes_deeper() {
                 },
             ],
             comp: Compensation {
-                base: Pose {
-                    xyz: [0.0, 0.0, 0.0],
-                    zyx: [-0.8144938085116863, 0.0, 0.0],
-                },
+                base: Pose { xyz: [0.0, 0.0, 0.0], zyx: [-0.8144938085116863, 0.0, 0.0] },
                 end_eff: Pose {
-                    xyz: [
-                        0.14977416732726795,
-                        -0.49379486513318094,
-                        0.37579190200185203,
-                    ],
+                    xyz: [0.14977416732726795, -0.49379486513318094, 0.37579190200185203],
                     zyx: [0.0, 0.0, 0.0],
                 },
             },
             limits: Some(vec![
-                Limit {
-                    label: String::new(),
-                    qmin: -0.25,
-                    qmax: 2.4834813712467967,
-                    dqmax: None,
-                },
-                Limit {
-                    label: String::new(),
-                    qmin: -1.8151511381834784,
-                    qmax: 0.4591823855530681,
-                    dqmax: None,
-                },
-                Limit {
-                    label: String::new(),
-                    qmin: -0.3671089870732699,
-                    qmax: 0.05,
-                    dqmax: None,
-                },
+                Limit { label: String::new(), qmin: -0.25, qmax: 2.4834813712467967, dqmax: None },
+                Limit { label: String::new(), qmin: -1.8151511381834784, qmax: 0.4591823855530681, dqmax: None },
+                Limit { label: String::new(), qmin: -0.3671089870732699, qmax: 0.05, dqmax: None },
             ]),
         },
         q0: vec![1.802657862718502, 0.34584667576662365, -0.36685219116757184],
         m: 3,
         mode: JogMode::World,
         p: [
-            1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-            0.0, 1.0,
+            1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
         ],
         optimize: false,
         dls: false,

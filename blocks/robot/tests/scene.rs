@@ -59,7 +59,13 @@ fn critfcn_cylinders_follow_obstacle_def() {
     for (c, v) in [0.0, 0.0, 0.0, 0.0, 0.0, -2.0, 0.2].iter().enumerate() {
         def[(1, c)] = *v;
     }
-    let outputs = [Value::Real(0.0), Value::Vector(nalgebra::DVector::zeros(8)), Value::Real(1.0), Value::Matrix(def), Value::Int(0)];
+    let outputs = [
+        Value::Real(0.0),
+        Value::Vector(nalgebra::DVector::zeros(8)),
+        Value::Real(1.0),
+        Value::Matrix(def),
+        Value::Int(0),
+    ];
     let mut items = Vec::new();
     critfcn_scene("crit", &outputs, &mut items);
     assert_eq!(items.len(), 2);

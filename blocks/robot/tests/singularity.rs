@@ -24,11 +24,7 @@ fn wrist_start(params: JogParams) -> (JogCore<6>, SVector<f64, 6>, Vec<f64>) {
 
 #[test]
 fn wrist_singularity_stop_leave_and_never_deeper() {
-    let params = JogParams {
-        factor_min: 0.1,
-        dq_max: 1.0,
-        ..JogParams::default()
-    };
+    let params = JogParams { factor_min: 0.1, dq_max: 1.0, ..JogParams::default() };
     let (mut jog, q0, twist) = wrist_start(params);
     let mut stopped_at = None;
     let mut last_q5 = q0[4];
@@ -48,11 +44,7 @@ fn wrist_singularity_stop_leave_and_never_deeper() {
     let o = jog.out;
     assert_eq!(o.status, Status::SingularityStop);
     assert!(o.factor_singularity < 0.1);
-    assert!(
-        o.q[4].abs() < 0.2,
-        "stopped near q5 = 0, at q5 = {}",
-        o.q[4]
-    );
+    assert!(o.q[4].abs() < 0.2, "stopped near q5 = 0, at q5 = {}", o.q[4]);
     assert_eq!(o.dq.norm(), 0.0);
 
     // Deeper: the same command does not move it, however long it is held.
@@ -86,21 +78,14 @@ fn wrist_singularity_stop_leave_and_never_deeper() {
             break;
         }
     }
-    assert!(
-        free,
-        "the latch opens once the factor is back above the hysteresis band"
-    );
+    assert!(free, "the latch opens once the factor is back above the hysteresis band");
     assert!(jog.q()[4].abs() > q_stop[4].abs());
 }
 
 #[test]
 fn hysteresis_keeps_the_stop_latched_just_above_the_threshold() {
     let robot = common::shipped("industrial6");
-    let params = JogParams {
-        factor_min: 0.1,
-        factor_hysteresis: 0.5,
-        ..JogParams::default()
-    };
+    let params = JogParams { factor_min: 0.1, factor_hysteresis: 0.5, ..JogParams::default() };
     let (mut jog, _, twist) = wrist_start(params);
     let back: Vec<f64> = twist.iter().map(|v| -v).collect();
     let mut stopped = false;
@@ -127,22 +112,11 @@ fn hysteresis_keeps_the_stop_latched_just_above_the_threshold() {
     let q_band = *jog.q();
     for _ in 0..100 {
         let o = *jog.step(&input(&twist), TS);
-        assert!(
-            o.singularity_stop,
-            "{:?} at k_s = {}",
-            o.status, o.factor_singularity
-        );
+        assert!(o.singularity_stop, "{:?} at k_s = {}", o.status, o.factor_singularity);
     }
     assert_eq!(*jog.q(), q_band);
     // Without hysteresis the same manoeuvre moves again until k_s < factor_min.
-    let mut jog0 = JogCore::<6>::new(
-        &robot,
-        JogParams {
-            factor_hysteresis: 0.0,
-            ..params
-        },
-    )
-    .unwrap();
+    let mut jog0 = JogCore::<6>::new(&robot, JogParams { factor_hysteresis: 0.0, ..params }).unwrap();
     jog0.set_q(&q_band);
     let o = *jog0.step(&input(&twist), TS);
     assert!(!o.singularity_stop && o.dq.norm() > 0.0);

@@ -21,9 +21,7 @@ fn plane_for<const N: usize>(
     let n = (-ze + Vector3::new(0.2, -0.1, 0.15)).normalize();
     let x0 = n.cross(&Vector3::new(0.3, 1.0, 0.2)).normalize();
     let f = UserFrame::laser_plane(o.into(), n.into(), x0.into()).unwrap();
-    let UserFrame::LaserPlane { o, x, z } = f else {
-        unreachable!()
-    };
+    let UserFrame::LaserPlane { o, x, z } = f else { unreachable!() };
     (f, o, x, z)
 }
 
@@ -49,12 +47,7 @@ fn robin1_laser_spot_matrix_matches_finite_differences() {
         qm[i] -= H;
         let fd = (coords(&qp) - coords(&qm)) / (2.0 * H);
         for r in 0..3 {
-            assert!(
-                (pj[(r, i)] - fd[r]).abs() < 1e-7,
-                "row {r}, joint {i}: {} vs {}",
-                pj[(r, i)],
-                fd[r]
-            );
+            assert!((pj[(r, i)] - fd[r]).abs() < 1e-7, "row {r}, joint {i}: {} vs {}", pj[(r, i)], fd[r]);
         }
         assert!(pj.fixed_rows::<3>(3).column(i).norm() == 0.0);
     }
@@ -64,10 +57,7 @@ fn robin1_laser_spot_matrix_matches_finite_differences() {
 fn robin2_pipe_matrix_matches_finite_differences() {
     let robot = common::shipped("robin2");
     let kin = Kin::<8>::new(&robot).unwrap();
-    let (c, a) = (
-        Vector3::new(0.05, -0.02, 0.1),
-        Vector3::new(0.1, 0.05, 1.0).normalize(),
-    );
+    let (c, a) = (Vector3::new(0.05, -0.02, 0.1), Vector3::new(0.1, 0.05, 1.0).normalize());
     let f = UserFrame::pipe(c.into(), a.into()).unwrap();
     let q = SVector::<f64, 8>::from([0.3, 0.3, -0.6, 0.9, 0.2, 0.4, -0.3, 0.1]);
     let mut j = SMatrix::<f64, 6, 8>::zeros();
@@ -91,21 +81,12 @@ fn robin2_pipe_matrix_matches_finite_differences() {
         let d = (cyl(&qp) - cyl(&qm)) / (2.0 * H);
         let fd = [d[0], radius * d[1], d[2]];
         for r in 0..3 {
-            assert!(
-                (pj[(r, i)] - fd[r]).abs() < 1e-7,
-                "row {r}, joint {i}: {} vs {}",
-                pj[(r, i)],
-                fd[r]
-            );
+            assert!((pj[(r, i)] - fd[r]).abs() < 1e-7, "row {r}, joint {i}: {} vs {}", pj[(r, i)], fd[r]);
         }
         // Heading: the angular velocity about the surface normal.
         let (rp, rm) = (kin.fk(&qp).r, kin.fk(&qm).r);
         let w: Matrix3<f64> = (rp - rm) / (2.0 * H) * t.r.transpose();
-        let omega = Vector3::new(
-            w[(2, 1)] - w[(1, 2)],
-            w[(0, 2)] - w[(2, 0)],
-            w[(1, 0)] - w[(0, 1)],
-        ) * 0.5;
+        let omega = Vector3::new(w[(2, 1)] - w[(1, 2)], w[(0, 2)] - w[(2, 0)], w[(1, 0)] - w[(0, 1)]) * 0.5;
         assert!((pj[(3, i)] - e1.dot(&omega)).abs() < 1e-7);
     }
 }
@@ -117,12 +98,7 @@ fn robin1_jogs_the_spot_along_the_plane() {
     let kin = Kin::<6>::new(&robot).unwrap();
     let (f, o, x, z) = plane_for(&kin, &q0);
     let y = z.cross(&x);
-    let params = JogParams {
-        ctrl_dofs: 2,
-        mode: JogMode::User,
-        user_frame: f,
-        ..JogParams::default()
-    };
+    let params = JogParams { ctrl_dofs: 2, mode: JogMode::User, user_frame: f, ..JogParams::default() };
     let mut jog = JogCore::<6>::new(&robot, params).unwrap();
     jog.set_q(&q0);
     let spot = |q: &SVector<f64, 6>| laser_spot(&kin.fk(q), &o, &z).unwrap().0;
@@ -135,11 +111,7 @@ fn robin1_jogs_the_spot_along_the_plane() {
     let s1 = spot(jog.q());
     // 499 integrated samples at 2 cm/s along x_r; y_r unchanged (Euler: second order drift).
     let moved = s1 - s0;
-    assert!(
-        (x.dot(&moved) - 0.02 * 0.499).abs() < 2e-4,
-        "along x: {}",
-        x.dot(&moved)
-    );
+    assert!((x.dot(&moved) - 0.02 * 0.499).abs() < 2e-4, "along x: {}", x.dot(&moved));
     assert!(y.dot(&moved).abs() < 2e-4, "along y: {}", y.dot(&moved));
 }
 
@@ -152,11 +124,7 @@ fn frame_directions_of_any_finite_scale() {
     for s in [1e300, 1e-300] {
         let f = UserFrame::laser_plane([0.0; 3], [s, s, 0.0], [0.0, 0.0, s]).unwrap();
         assert_eq!(f, unit, "scale {s}");
-        assert_eq!(
-            UserFrame::pipe([0.0; 3], [0.0, s, 0.0]),
-            UserFrame::pipe([0.0; 3], [0.0, 1.0, 0.0]),
-            "scale {s}"
-        );
+        assert_eq!(UserFrame::pipe([0.0; 3], [0.0, s, 0.0]), UserFrame::pipe([0.0; 3], [0.0, 1.0, 0.0]), "scale {s}");
     }
     assert!(UserFrame::pipe([0.0; 3], [0.0; 3]).is_none());
     assert!(UserFrame::pipe([0.0; 3], [f64::INFINITY, 0.0, 0.0]).is_none());

@@ -97,7 +97,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Table, InitError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut builder = csv::ReaderBuilder::new();
     builder.has_headers(false).trim(csv::Trim::All).flexible(true);
-    let mut table = Table { path: path.to_path_buf(), names: Vec::new(), header_line: 0, rows: Vec::new(), lines: Vec::new() };
+    let mut table =
+        Table { path: path.to_path_buf(), names: Vec::new(), header_line: 0, rows: Vec::new(), lines: Vec::new() };
     // One record per physical line, so that line numbers are exact (the csv crate's own
     // positions do not count comment lines).
     for (idx, raw) in text.lines().enumerate() {
@@ -115,10 +116,18 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Table, InitError> {
             table.header_line = line;
             for (i, name) in record.iter().enumerate() {
                 if name.is_empty() {
-                    return Err(err(line, field_col(text, line, i), format!("column {} has no name in the header row", i + 1)));
+                    return Err(err(
+                        line,
+                        field_col(text, line, i),
+                        format!("column {} has no name in the header row", i + 1),
+                    ));
                 }
                 if table.names.iter().any(|n| n == name) {
-                    return Err(err(line, field_col(text, line, i), format!("column name `{name}` appears twice in the header row")));
+                    return Err(err(
+                        line,
+                        field_col(text, line, i),
+                        format!("column name `{name}` appears twice in the header row"),
+                    ));
                 }
                 table.names.push(name.to_string());
             }
@@ -146,7 +155,11 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Table, InitError> {
         table.lines.push(line);
     }
     if table.header_line == 0 {
-        return Err(err(0, 0, "the file has no header row: the first line that is not a `#` comment must name the columns".into()));
+        return Err(err(
+            0,
+            0,
+            "the file has no header row: the first line that is not a `#` comment must name the columns".into(),
+        ));
     }
     if table.rows.is_empty() {
         return Err(err(table.header_line, 0, "the table has a header but no data rows".into()));
@@ -198,7 +211,12 @@ static CSVTAB_SPEC: BlockSpec = BlockSpec {
     outputs: &[PortSpec::matrix("yMat", "rows x len(cols)", "the table")],
     params: &[
         ParamSpec::new("filename", ParamKind::File, ParamDefault::Required, "the CSV file"),
-        ParamSpec::new("cols", ParamKind::Str, ParamDefault::Str(""), "comma-separated column names (in output order); empty: all, in file order"),
+        ParamSpec::new(
+            "cols",
+            ParamKind::Str,
+            ParamDefault::Str(""),
+            "comma-separated column names (in output order); empty: all, in file order",
+        ),
     ],
 };
 
@@ -280,8 +298,18 @@ static CSVPLAY_OUT: [PortSpec; 1 + SCALAR_OUTPUTS + FLAG_OUTPUTS + 3] = {
     let b = numbered_bool_ports!("B", "flag column ", " of `bcols`: value != 0 (off if there are fewer)", 1 2 3 4);
     [
         PortSpec::vector("yVec", "len(cols)", "the chosen columns at the current table time"),
-        y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7],
-        b[0], b[1], b[2], b[3],
+        y[0],
+        y[1],
+        y[2],
+        y[3],
+        y[4],
+        y[5],
+        y[6],
+        y[7],
+        b[0],
+        b[1],
+        b[2],
+        b[3],
         PortSpec::real("tp", "table time used on this tick").unit("s"),
         PortSpec::int("irow", "index (from 0) of the last row at or before tp; -1 before the first row"),
         PortSpec::boolean("END", "the last row has been reached (never with LOOP)"),
@@ -332,9 +360,24 @@ that decrease) stops the load with `FILE:LINE:COL: what is wrong`.",
     params: &[
         ParamSpec::new("filename", ParamKind::File, ParamDefault::Required, "the CSV file"),
         ParamSpec::new("tcol", ParamKind::Str, ParamDefault::Str("t"), "name of the time column (seconds)"),
-        ParamSpec::new("cols", ParamKind::Str, ParamDefault::Str(""), "comma-separated real columns, in output order; empty: all but tcol and bcols"),
-        ParamSpec::new("bcols", ParamKind::Str, ParamDefault::Str(""), "comma-separated flag columns (at most 4), e.g. \"ENABLE\""),
-        ParamSpec::new("interp", ParamKind::Choice(&["hold", "linear"]), ParamDefault::Str("hold"), "hold each row, or interpolate linearly"),
+        ParamSpec::new(
+            "cols",
+            ParamKind::Str,
+            ParamDefault::Str(""),
+            "comma-separated real columns, in output order; empty: all but tcol and bcols",
+        ),
+        ParamSpec::new(
+            "bcols",
+            ParamKind::Str,
+            ParamDefault::Str(""),
+            "comma-separated flag columns (at most 4), e.g. \"ENABLE\"",
+        ),
+        ParamSpec::new(
+            "interp",
+            ParamKind::Choice(&["hold", "linear"]),
+            ParamDefault::Str("hold"),
+            "hold each row, or interpolate linearly",
+        ),
         ParamSpec::new("LOOP", ParamKind::Bool, ParamDefault::Bool(false), "repeat the table after its last row"),
     ],
 };
@@ -350,7 +393,11 @@ impl Block for CsvPlay {
         let tcol = table.column(&tname).ok_or_else(|| {
             InitError::param(
                 "tcol",
-                format!("{} has no time column `{tname}`; its columns are: {}", table.path.display(), table.names.join(", ")),
+                format!(
+                    "{} has no time column `{tname}`; its columns are: {}",
+                    table.path.display(),
+                    table.names.join(", ")
+                ),
             )
         })?;
         let bcols = columns(&table, ctx, "bcols")?;

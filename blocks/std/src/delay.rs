@@ -165,8 +165,8 @@ impl Block for Lpbrk {
 mod tests {
     use super::*;
     use proptest::prelude::*;
-    use rexy_runtime::testing::Harness;
     use rexy_runtime::ParamValue as P;
+    use rexy_runtime::testing::Harness;
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]

@@ -92,7 +92,9 @@ static INTEGV_SPEC: BlockSpec = BlockSpec {
         PortSpec::boolean("E", "ti is negative, NaN or infinite: y held"),
     ],
     params: &[
-        ParamSpec::new("n", ParamKind::Int, ParamDefault::Required, "number of elements").min(1.0).max(MAX_VECTOR as f64),
+        ParamSpec::new("n", ParamKind::Int, ParamDefault::Required, "number of elements")
+            .min(1.0)
+            .max(MAX_VECTOR as f64),
         ParamSpec::new("ymin", ParamKind::Real, ParamDefault::Real(-1.0), "lower limit of every element"),
         ParamSpec::new("ymax", ParamKind::Real, ParamDefault::Real(1.0), "upper limit of every element"),
         ParamSpec::new("SAT", ParamKind::Bool, ParamDefault::Bool(false), "clamp output and state to [ymin, ymax]"),
@@ -170,8 +172,8 @@ impl<const VEC: bool> Block for Inte<VEC> {
 mod tests {
     use super::*;
     use proptest::prelude::*;
-    use rexy_runtime::testing;
     use rexy_runtime::ParamValue as P;
+    use rexy_runtime::testing;
 
     /// A harness whose unconnected inputs hold their port defaults (RUN = on, ti = 1).
     struct Harness;
@@ -289,8 +291,9 @@ mod tests {
         }
         assert!((ys[4].0 - 0.4).abs() < 1e-12 && ys[4].1 && !ys[2].1, "{ys:?}");
 
-        let mut h = Harness::new::<Integ>(&[("ymax", P::Real(0.25)), ("ymin", P::Real(-0.05)), ("SAT", P::Bool(true))], 0.1)
-            .unwrap();
+        let mut h =
+            Harness::new::<Integ>(&[("ymax", P::Real(0.25)), ("ymin", P::Real(-0.05)), ("SAT", P::Bool(true))], 0.1)
+                .unwrap();
         h.set_real("u", 1.0);
         for _ in 0..5 {
             h.step();

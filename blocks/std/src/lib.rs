@@ -83,7 +83,6 @@ pub fn register(r: &mut Registry) {
 
 /// The type names this crate registers, in registration order.
 pub const BLOCK_TYPES: &[&str] = &[
-    "CNR", "CNB", "CNI", "CNV", "STEP", "RAMP", "SINE", "PULSE", "GAIN", "ADD", "SUB", "MUL", "DIV",
-    "SUM", "ABS_", "SAT", "CMP", "DEL", "LPBRK", "MUX", "DEMUX", "SSW", "INTEG", "INTEGV", "CSVTAB",
-    "CSVPLAY",
+    "CNR", "CNB", "CNI", "CNV", "STEP", "RAMP", "SINE", "PULSE", "GAIN", "ADD", "SUB", "MUL", "DIV", "SUM", "ABS_",
+    "SAT", "CMP", "DEL", "LPBRK", "MUX", "DEMUX", "SSW", "INTEG", "INTEGV", "CSVTAB", "CSVPLAY",
 ];

@@ -64,14 +64,35 @@ macro_rules! binary_block {
     };
 }
 
-binary_block!(Add, ADD_SPEC, "ADD", "Addition of two signals (REXYGEN ADD): y = u1 + u2.",
-    "`y = u1 + u2`. An unconnected input is 0. As REXYGEN's ADD.", "the sum", |a, b| a + b);
-binary_block!(Sub, SUB_SPEC, "SUB", "Subtraction of two signals (REXYGEN SUB): y = u1 - u2.",
-    "`y = u1 - u2`. An unconnected input is 0. As REXYGEN's SUB.", "the difference", |a, b| a - b);
-binary_block!(Mul, MUL_SPEC, "MUL", "Multiplication of two signals: y = u1 u2.",
+binary_block!(
+    Add,
+    ADD_SPEC,
+    "ADD",
+    "Addition of two signals (REXYGEN ADD): y = u1 + u2.",
+    "`y = u1 + u2`. An unconnected input is 0. As REXYGEN's ADD.",
+    "the sum",
+    |a, b| a + b
+);
+binary_block!(
+    Sub,
+    SUB_SPEC,
+    "SUB",
+    "Subtraction of two signals (REXYGEN SUB): y = u1 - u2.",
+    "`y = u1 - u2`. An unconnected input is 0. As REXYGEN's SUB.",
+    "the difference",
+    |a, b| a - b
+);
+binary_block!(
+    Mul,
+    MUL_SPEC,
+    "MUL",
+    "Multiplication of two signals: y = u1 u2.",
     "`y = u1 u2`. As everywhere in rexy, an unconnected input is 0 (so the product is 0). \
      REXYGEN lists MUL in its math library; its page was not available, so the ports follow \
-     ADD's.", "the product", |a, b| a * b);
+     ADD's.",
+    "the product",
+    |a, b| a * b
+);
 
 // ---------------------------------------------------------------- DIV
 
@@ -120,8 +141,7 @@ pub struct Sum {
     signs: [f64; SUM_INPUTS],
 }
 
-static SUM_IN: [PortSpec; SUM_INPUTS] =
-    numbered_real_ports!("u", "addend ", " of the sum, with the sign of that character of `signs` (0 when unconnected)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+static SUM_IN: [PortSpec; SUM_INPUTS] = numbered_real_ports!("u", "addend ", " of the sum, with the sign of that character of `signs` (0 when unconnected)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
 
 static SUM_SPEC: BlockSpec = BlockSpec {
     name: "SUM",
@@ -151,7 +171,12 @@ impl Block for Sum {
             signs[i] = match c {
                 '+' => 1.0,
                 '-' => -1.0,
-                _ => return Err(InitError::param("signs", format!("character {} is `{c}`: use only `+` and `-`", i + 1))),
+                _ => {
+                    return Err(InitError::param(
+                        "signs",
+                        format!("character {} is `{c}`: use only `+` and `-`", i + 1),
+                    ));
+                }
             };
         }
         Ok(Sum { signs })
@@ -196,8 +221,8 @@ impl Block for Abs {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rexy_runtime::testing::Harness;
     use rexy_runtime::ParamValue as P;
+    use rexy_runtime::testing::Harness;
 
     fn two<T: Block>(a: f64, b: f64) -> f64 {
         let mut h = Harness::new::<T>(&[], 0.01).unwrap();

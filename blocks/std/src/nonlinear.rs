@@ -47,13 +47,28 @@ static SAT_SPEC: BlockSpec = BlockSpec {
     params: &[
         ParamSpec::new("hilim0", ParamKind::Real, ParamDefault::Real(1.0), "fixed (HLD = on) or initial upper limit"),
         ParamSpec::new("lolim0", ParamKind::Real, ParamDefault::Real(-1.0), "fixed (HLD = on) or initial lower limit"),
-        ParamSpec::new("tp", ParamKind::Real, ParamDefault::Real(1.0), "the limits rise at most 1/tp per second; 0: instantly")
-            .unit("s")
-            .min(0.0),
-        ParamSpec::new("tn", ParamKind::Real, ParamDefault::Real(1.0), "the limits fall at most 1/tn per second; 0: instantly")
-            .unit("s")
-            .min(0.0),
-        ParamSpec::new("HLD", ParamKind::Bool, ParamDefault::Bool(true), "fixed limits hilim0/lolim0 (on) or the hi/lo inputs (off)"),
+        ParamSpec::new(
+            "tp",
+            ParamKind::Real,
+            ParamDefault::Real(1.0),
+            "the limits rise at most 1/tp per second; 0: instantly",
+        )
+        .unit("s")
+        .min(0.0),
+        ParamSpec::new(
+            "tn",
+            ParamKind::Real,
+            ParamDefault::Real(1.0),
+            "the limits fall at most 1/tn per second; 0: instantly",
+        )
+        .unit("s")
+        .min(0.0),
+        ParamSpec::new(
+            "HLD",
+            ParamKind::Bool,
+            ParamDefault::Bool(true),
+            "fixed limits hilim0/lolim0 (on) or the hi/lo inputs (off)",
+        ),
     ],
 };
 
@@ -165,8 +180,8 @@ impl Block for Cmp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rexy_runtime::testing::Harness;
     use rexy_runtime::ParamValue as P;
+    use rexy_runtime::testing::Harness;
 
     fn sat_run(h: &mut Harness, u: f64) -> (f64, bool, bool) {
         h.set_real("u", u);
@@ -190,11 +205,8 @@ mod tests {
     #[test]
     fn sat_variable_limits_are_rate_limited() {
         // Ts = 0.1 s, tp = 0.5 s: the upper limit rises at most 0.2 per tick; tn = 0: falls at once.
-        let mut h = Harness::new::<Sat>(
-            &[("HLD", P::Bool(false)), ("tp", P::Real(0.5)), ("tn", P::Real(0.0))],
-            0.1,
-        )
-        .unwrap();
+        let mut h =
+            Harness::new::<Sat>(&[("HLD", P::Bool(false)), ("tp", P::Real(0.5)), ("tn", P::Real(0.0))], 0.1).unwrap();
         h.set_real("hi", 2.0);
         h.set_real("lo", -1.0);
         let ys: Vec<f64> = (0..7).map(|_| sat_run(&mut h, 10.0).0).collect();
@@ -215,7 +227,8 @@ mod tests {
 
     #[test]
     fn sat_crossed_limits_upper_wins() {
-        let mut h = Harness::new::<Sat>(&[("HLD", P::Bool(false)), ("tp", P::Real(0.0)), ("tn", P::Real(0.0))], 0.1).unwrap();
+        let mut h =
+            Harness::new::<Sat>(&[("HLD", P::Bool(false)), ("tp", P::Real(0.0)), ("tn", P::Real(0.0))], 0.1).unwrap();
         h.set_real("hi", -1.0);
         h.set_real("lo", 1.0);
         assert_eq!(sat_run(&mut h, 0.0).0, -1.0);

@@ -1,7 +1,7 @@
 //! Signal routing: `SSW`, REXYGEN's simple switch between two signals (reals, or vectors of
 //! a size set by its `n` parameter).
 
-use crate::delay::{size_ports, SIZE_PARAM};
+use crate::delay::{SIZE_PARAM, size_ports};
 use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx};
 
 /// `SSW`: y = SW ? u2 : u1.

@@ -105,7 +105,12 @@ static CNV_SPEC: BlockSpec = BlockSpec {
           An empty list is rejected (a vector port needs at least one element).",
     inputs: &[],
     outputs: &[PortSpec::vector("yVec", "len(vcn)", "the constant vector `vcn`")],
-    params: &[ParamSpec::new("vcn", ParamKind::RealVec, ParamDefault::Required, "the elements, e.g. `[0.1, 0.0, 0.0]`")],
+    params: &[ParamSpec::new(
+        "vcn",
+        ParamKind::RealVec,
+        ParamDefault::Required,
+        "the elements, e.g. `[0.1, 0.0, 0.0]`",
+    )],
 };
 
 impl Block for Cnv {
@@ -183,7 +188,8 @@ static RAMP_SPEC: BlockSpec = BlockSpec {
     outputs: &[PortSpec::real("y", "the ramp signal")],
     params: &[
         ParamSpec::new("t0", ParamKind::Real, ParamDefault::Real(0.0), "start of the ramp").unit("s"),
-        ParamSpec::new("t1", ParamKind::Real, ParamDefault::Optional, "end of the ramp (then hold); never if left out").unit("s"),
+        ParamSpec::new("t1", ParamKind::Real, ParamDefault::Optional, "end of the ramp (then hold); never if left out")
+            .unit("s"),
         ParamSpec::new("k", ParamKind::Real, ParamDefault::Real(1.0), "slope").unit("1/s"),
         ParamSpec::new("y0", ParamKind::Real, ParamDefault::Real(0.0), "initial value"),
     ],
@@ -284,7 +290,9 @@ static PULSE_SPEC: BlockSpec = BlockSpec {
         ParamSpec::new("offset", ParamKind::Real, ParamDefault::Real(0.0), "value between pulses"),
         ParamSpec::new("period", ParamKind::Real, ParamDefault::Real(1.0), "period of the train").unit("s").min(0.0),
         ParamSpec::new("width", ParamKind::Real, ParamDefault::Real(0.5), "duration of each pulse").unit("s").min(0.0),
-        ParamSpec::new("delay", ParamKind::Real, ParamDefault::Real(0.0), "start of the first pulse").unit("s").min(0.0),
+        ParamSpec::new("delay", ParamKind::Real, ParamDefault::Real(0.0), "start of the first pulse")
+            .unit("s")
+            .min(0.0),
         ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(0), "number of pulses, 0 = forever").min(0.0),
     ],
 };
@@ -328,8 +336,8 @@ impl Block for Pulse {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rexy_runtime::testing::Harness;
     use rexy_runtime::ParamValue as P;
+    use rexy_runtime::testing::Harness;
 
     #[test]
     fn constants_output_their_parameters() {
@@ -355,9 +363,14 @@ mod tests {
 
     #[test]
     fn step_switches_on_the_first_tick_at_t0() {
-        let mut h = Harness::new::<Step>(&[("t0", P::Real(0.03)), ("y0", P::Real(-1.0)), ("y1", P::Real(2.0))], 0.01)
-            .unwrap();
-        let ys: Vec<f64> = (0..5).map(|_| { h.step(); h.real("y") }).collect();
+        let mut h =
+            Harness::new::<Step>(&[("t0", P::Real(0.03)), ("y0", P::Real(-1.0)), ("y1", P::Real(2.0))], 0.01).unwrap();
+        let ys: Vec<f64> = (0..5)
+            .map(|_| {
+                h.step();
+                h.real("y")
+            })
+            .collect();
         assert_eq!(ys, [-1.0, -1.0, -1.0, 2.0, 2.0]);
     }
 
@@ -368,7 +381,12 @@ mod tests {
             0.1,
         )
         .unwrap();
-        let ys: Vec<f64> = (0..6).map(|_| { h.step(); h.real("y") }).collect();
+        let ys: Vec<f64> = (0..6)
+            .map(|_| {
+                h.step();
+                h.real("y")
+            })
+            .collect();
         let want = [1.0, 1.0, 1.2, 1.4, 1.4, 1.4];
         for (y, w) in ys.iter().zip(want) {
             assert!((y - w).abs() < 1e-12, "{ys:?}");
@@ -404,16 +422,24 @@ mod tests {
     #[test]
     fn pulse_width_equal_to_period_stays_on_and_n_zero_repeats_forever() {
         // width = period: on from `delay` on, for good.
-        let mut h = Harness::new::<Pulse>(
-            &[("period", P::Real(0.2)), ("width", P::Real(0.2)), ("delay", P::Real(0.3))],
-            0.1,
-        )
-        .unwrap();
-        let on: Vec<bool> = (0..30).map(|_| { h.step(); h.boolean("Y") }).collect();
+        let mut h =
+            Harness::new::<Pulse>(&[("period", P::Real(0.2)), ("width", P::Real(0.2)), ("delay", P::Real(0.3))], 0.1)
+                .unwrap();
+        let on: Vec<bool> = (0..30)
+            .map(|_| {
+                h.step();
+                h.boolean("Y")
+            })
+            .collect();
         assert!(on[..3].iter().all(|b| !b) && on[3..].iter().all(|b| *b), "{on:?}");
         // n = 0 (the default): still pulsing after many periods, with the same duty cycle.
         let mut h = Harness::new::<Pulse>(&[("period", P::Real(0.4)), ("width", P::Real(0.1))], 0.1).unwrap();
-        let on: Vec<bool> = (0..400).map(|_| { h.step(); h.boolean("Y") }).collect();
+        let on: Vec<bool> = (0..400)
+            .map(|_| {
+                h.step();
+                h.boolean("Y")
+            })
+            .collect();
         for (k, b) in on.iter().enumerate() {
             assert_eq!(*b, k % 4 == 0, "tick {k}");
         }
@@ -433,7 +459,12 @@ mod tests {
             0.1,
         )
         .unwrap();
-        let on: Vec<bool> = (0..12).map(|_| { h.step(); h.boolean("Y") }).collect();
+        let on: Vec<bool> = (0..12)
+            .map(|_| {
+                h.step();
+                h.boolean("Y")
+            })
+            .collect();
         // t = 0.0 .. 1.1: pulses at [0.1, 0.3) and [0.5, 0.7), none after n = 2.
         let want = [false, true, true, false, false, true, true, false, false, false, false, false];
         assert_eq!(on, want);

@@ -104,8 +104,8 @@ impl Block for Demux {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rexy_runtime::testing::Harness;
     use rexy_runtime::ParamValue as P;
+    use rexy_runtime::testing::Harness;
 
     #[test]
     fn mux_packs_the_first_n_inputs() {

@@ -7,7 +7,7 @@
 //! interval since the previous tick).
 
 use rexy_runtime::diagram::load_file;
-use rexy_runtime::exec::{run_sim, RunOptions};
+use rexy_runtime::exec::{RunOptions, run_sim};
 use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
 use rexy_runtime::stats::RunStats;
 use rexy_runtime::{Registry, Value};
@@ -31,9 +31,11 @@ struct ProbeTask {
 
 impl RunRecorder for Probe {
     fn task_recorder(&mut self, layout: &TaskLayout) -> Box<dyn TaskRecorder> {
-        let slot = layout.blocks.iter().find(|b| b.name == self.block).and_then(|b| {
-            b.outputs.iter().position(|(name, _)| *name == self.port).map(|i| b.first_signal + i)
-        });
+        let slot = layout
+            .blocks
+            .iter()
+            .find(|b| b.name == self.block)
+            .and_then(|b| b.outputs.iter().position(|(name, _)| *name == self.port).map(|i| b.first_signal + i));
         Box::new(ProbeTask { slot, trace: self.trace.clone() })
     }
     fn finish(&mut self, _stats: &RunStats) -> Result<(), String> {

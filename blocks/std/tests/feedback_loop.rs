@@ -5,7 +5,7 @@
 
 use rexy_runtime::block::DiskFiles;
 use rexy_runtime::diagram::load_str;
-use rexy_runtime::exec::{run_sim, RunOptions};
+use rexy_runtime::exec::{RunOptions, run_sim};
 use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
 use rexy_runtime::stats::RunStats;
 use rexy_runtime::{Registry, Value};

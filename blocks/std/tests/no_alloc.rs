@@ -2,7 +2,7 @@
 //! built from the registry and stepped for a few hundred ticks with changing inputs (resets,
 //! RUN on and off, flags toggling) under a counting global allocator.
 
-use rexy_runtime::block::{params_with_defaults, FileSource, Io};
+use rexy_runtime::block::{FileSource, Io, params_with_defaults};
 use rexy_runtime::{InitCtx, ParamValue as P, Registry, StepCtx, Value};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -54,7 +54,12 @@ fn configs(type_name: &str) -> Vec<Vec<(&'static str, P)>> {
         "CSVTAB" => vec![vec![file()]],
         "CSVPLAY" => vec![
             vec![file()],
-            vec![file(), ("bcols", P::Str("ENABLE".into())), ("interp", P::Str("linear".into())), ("LOOP", P::Bool(true))],
+            vec![
+                file(),
+                ("bcols", P::Str("ENABLE".into())),
+                ("interp", P::Str("linear".into())),
+                ("LOOP", P::Bool(true)),
+            ],
         ],
         "SAT" => vec![vec![], vec![("HLD", P::Bool(false))]],
         "DEL" => vec![vec![("n", P::Int(4))]],
@@ -118,6 +123,9 @@ fn no_block_allocates_in_step_or_update() {
         report.push((spec.name, format!("{config:?}"), count));
     }
     let offenders: Vec<_> = report.iter().filter(|(_, _, c)| *c > 0).collect();
-    assert!(offenders.is_empty(), "blocks that allocated in step/update (type, parameters, allocations): {offenders:?}");
+    assert!(
+        offenders.is_empty(),
+        "blocks that allocated in step/update (type, parameters, allocations): {offenders:?}"
+    );
     assert!(report.len() > rexy_std::BLOCK_TYPES.len());
 }

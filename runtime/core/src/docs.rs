@@ -1,7 +1,7 @@
 //! Block reference text, generated from the block specs: `rexy blocks TYPE` prints it and
 //! `docs/blocks.md` is made of it (a test keeps the file in step), so the two cannot drift.
 
-use crate::block::{default_text, BlockSpec, Kind, PortDefault, PortSpec};
+use crate::block::{BlockSpec, Kind, PortDefault, PortSpec, default_text};
 use crate::param::ParamSpec;
 use crate::registry::Registry;
 use std::fmt::Write;
@@ -71,7 +71,10 @@ pub fn block_markdown(spec: &BlockSpec, origin: &str) -> String {
         s.push('\n');
     }
     if !spec.params.is_empty() {
-        let _ = writeln!(s, "**Parameters**\n\n| parameter | type | unit | default | range | description |\n|---|---|---|---|---|---|");
+        let _ = writeln!(
+            s,
+            "**Parameters**\n\n| parameter | type | unit | default | range | description |\n|---|---|---|---|---|---|"
+        );
         for p in spec.params {
             let _ = writeln!(
                 s,

@@ -17,7 +17,7 @@
 //! assert_eq!(h.real("y"), 3.0);
 //! ```
 
-use crate::block::{params_with_defaults, Block, BlockSpec, DiskFiles, FileSource, InitCtx, InitError, Io, StepCtx};
+use crate::block::{Block, BlockSpec, DiskFiles, FileSource, InitCtx, InitError, Io, StepCtx, params_with_defaults};
 use crate::param::ParamValue;
 use crate::signal::{SignalType, Value};
 use std::path::Path;

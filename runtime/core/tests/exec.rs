@@ -5,11 +5,11 @@
 mod common;
 
 use rexy_runtime::block::DiskFiles;
-use rexy_runtime::diagram::{load_str, Plan};
-use rexy_runtime::exec::{run_realtime, run_sim, RunOptions};
+use rexy_runtime::diagram::{Plan, load_str};
+use rexy_runtime::exec::{RunOptions, run_realtime, run_sim};
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 fn load(text: &str) -> Plan {
     match load_str(Path::new("test.toml"), text, &common::registry(), &DiskFiles) {

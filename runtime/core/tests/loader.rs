@@ -3,8 +3,8 @@
 
 mod common;
 
-use rexy_runtime::diagram::{load_file, load_str, Plan};
 use rexy_runtime::block::DiskFiles;
+use rexy_runtime::diagram::{Plan, load_file, load_str};
 use rexy_runtime::error::LoadError;
 use std::path::Path;
 
@@ -56,10 +56,11 @@ fn unknown_toml_key_is_reported() {
 
 #[test]
 fn unknown_block_type_suggests_the_closest() {
-    expect_err(&format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGIAN\"\nparams = {{ k = 1 }}\n"), 8, &[
-        "unknown block type `TGIAN`",
-        "did you mean `TGAIN`",
-    ]);
+    expect_err(
+        &format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGIAN\"\nparams = {{ k = 1 }}\n"),
+        8,
+        &["unknown block type `TGIAN`", "did you mean `TGAIN`"],
+    );
 }
 
 #[test]
@@ -78,10 +79,11 @@ fn unknown_port_suggests_the_closest() {
 
 #[test]
 fn unknown_parameter_suggests_the_closest() {
-    expect_err(&format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = {{ kk = 1 }}\n"), 9, &[
-        "no parameter `kk`",
-        "did you mean `k`",
-    ]);
+    expect_err(
+        &format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = {{ kk = 1 }}\n"),
+        9,
+        &["no parameter `kk`", "did you mean `k`"],
+    );
 }
 
 #[test]
@@ -91,15 +93,21 @@ fn missing_parameter_is_reported() {
 
 #[test]
 fn ill_typed_and_out_of_range_parameters_are_reported() {
-    expect_err(&format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = {{ k = \"big\" }}\n"), 9, &[
-        "expected a number, found string",
-    ]);
-    expect_err(&format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = {{ k = 1000 }}\n"), 9, &[
-        "above the maximum 100",
-    ]);
-    expect_err(&format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = {{ k = 1, mode = \"fats\" }}\n"), 9, &[
-        "did you mean `fast`",
-    ]);
+    expect_err(
+        &format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = {{ k = \"big\" }}\n"),
+        9,
+        &["expected a number, found string"],
+    );
+    expect_err(
+        &format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = {{ k = 1000 }}\n"),
+        9,
+        &["above the maximum 100"],
+    );
+    expect_err(
+        &format!("{HEAD}[[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = {{ k = 1, mode = \"fats\" }}\n"),
+        9,
+        &["did you mean `fast`"],
+    );
 }
 
 #[test]
@@ -163,7 +171,11 @@ fn a_delay_breaks_a_loop_and_order_follows_flow_then_name() {
 
 #[test]
 fn a_period_that_is_not_a_multiple_of_the_tick_is_reported() {
-    expect_err("[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\nperiod = 0.0025\n", 5, &["not a multiple of the tick"]);
+    expect_err(
+        "[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\nperiod = 0.0025\n",
+        5,
+        &["not a multiple of the tick"],
+    );
     expect_err("[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\nfactor = 0\n", 5, &["at least 1"]);
     expect_err("[executive]\ntick = 1000.0\n[[task]]\nname = \"t\"\nfactor = 9223372036854775807\n", 5, &["too long"]);
     expect_err("[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\noffset = 9223372036854775807\n", 5, &["too long"]);
@@ -173,9 +185,15 @@ fn a_period_that_is_not_a_multiple_of_the_tick_is_reported() {
 
 #[test]
 fn duplicate_names_are_reported() {
-    expect_err("[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\n[[task]]\nname = \"t\"\n", 6, &["duplicate task name `t`"]);
     expect_err(
-        &format!("{HEAD}[[task.block]]\nname = \"a\"\ntype = \"TCONST\"\n[[task.block]]\nname = \"a\"\ntype = \"TCONST\"\n"),
+        "[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\n[[task]]\nname = \"t\"\n",
+        6,
+        &["duplicate task name `t`"],
+    );
+    expect_err(
+        &format!(
+            "{HEAD}[[task.block]]\nname = \"a\"\ntype = \"TCONST\"\n[[task.block]]\nname = \"a\"\ntype = \"TCONST\"\n"
+        ),
         10,
         &["duplicate block name `a`", "line 7"],
     );
@@ -225,9 +243,13 @@ fn handoffs_pair_outports_and_inports_by_name() {
     // The default priorities put the faster task first.
     assert!(plan.tasks[1].priority > plan.tasks[0].priority);
     // An Inport without an Outport, and a size mismatch through the hand-off.
-    let renamed = text.replace("name = \"x\"\ntype = \"Outport\"", "name = \"xy\"\ntype = \"Outport\"").replace("x.u", "xy.u");
+    let renamed =
+        text.replace("name = \"x\"\ntype = \"Outport\"", "name = \"xy\"\ntype = \"Outport\"").replace("x.u", "xy.u");
     expect_err(&renamed, 19, &["Inport `x` has no Outport", "did you mean `xy`"]);
-    let bad = text.replace("name = \"w\"\ntype = \"TVEC\"\nparams = { n = 2 }", "name = \"w\"\ntype = \"TVEC\"\nparams = { n = 3 }");
+    let bad = text.replace(
+        "name = \"w\"\ntype = \"TVEC\"\nparams = { n = 2 }",
+        "name = \"w\"\ntype = \"TVEC\"\nparams = { n = 3 }",
+    );
     expect_err(&bad, 27, &["type mismatch", "vector[2]", "vector[3]"]);
 }
 

@@ -5,14 +5,14 @@ use crate::invalid;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use rexy_runtime::diagram::{load_file, Plan};
-use rexy_runtime::exec::{run_realtime, run_sim_observed, RunOptions};
+use rexy_runtime::diagram::{Plan, load_file};
+use rexy_runtime::exec::{RunOptions, run_realtime, run_sim_observed};
 use rexy_runtime::record::RunRecorder;
 use rexy_runtime::stats::RunStats;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 #[derive(Args)]
 pub struct RunArgs {
@@ -104,7 +104,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         // A second signal while stopping ends the process at once.
-        signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone()).context("installing signal handlers")?;
+        signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())
+            .context("installing signal handlers")?;
         signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
     }
     // Real time starts a little after set-up, on a wall-clock instant the log shares.
@@ -113,7 +114,12 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         Some(p) => Some(open_recorder(p, &plan, a.sim, start_wall_ns)?),
         None => None,
     };
-    let opts = RunOptions { duration_ns, stop: Some(stop), realtime: !a.no_rt, start_wall_ns: (!a.sim).then_some(start_wall_ns) };
+    let opts = RunOptions {
+        duration_ns,
+        stop: Some(stop),
+        realtime: !a.no_rt,
+        start_wall_ns: (!a.sim).then_some(start_wall_ns),
+    };
     let stats = if a.sim {
         let total = duration_ns.unwrap_or(0);
         let bar = if a.quiet || total < 10_000_000_000 { ProgressBar::hidden() } else { ProgressBar::new(total) };
@@ -162,7 +168,12 @@ fn print_stats(stats: &RunStats) {
     );
     outln!(
         "{:<12} {:>10} {:>9} {:>9}  {:>30}  {:>30}",
-        "task", "period", "ticks", "overruns", "lateness p50 / p99 / max", "exec p50 / p99 / max"
+        "task",
+        "period",
+        "ticks",
+        "overruns",
+        "lateness p50 / p99 / max",
+        "exec p50 / p99 / max"
     );
     for t in &stats.tasks {
         outln!(
@@ -201,7 +212,10 @@ pub fn describe(plan: &Plan) -> String {
         );
         // Which block and port writes each slot.
         let owner = |slot: usize| {
-            t.blocks.iter().find(|b| b.outputs.contains(&slot)).map(|b| (b.name.as_str(), b.spec.outputs[slot - b.outputs.start].name))
+            t.blocks
+                .iter()
+                .find(|b| b.outputs.contains(&slot))
+                .map(|b| (b.name.as_str(), b.spec.outputs[slot - b.outputs.start].name))
         };
         let w = t.blocks.iter().map(|b| b.name.len()).max().unwrap_or(4);
         let tw = t.blocks.iter().map(|b| b.spec.name.len()).max().unwrap_or(4);

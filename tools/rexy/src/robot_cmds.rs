@@ -92,10 +92,7 @@ fn numbers(text: &str, what: &str) -> anyhow::Result<Vec<f64>> {
             let s = s.trim();
             match s.parse::<f64>() {
                 Ok(x) if x.is_finite() => Ok(x),
-                _ => Err(invalid(format!(
-                    "{what}: value {} (`{s}`) is not a finite number",
-                    i + 1
-                ))),
+                _ => Err(invalid(format!("{what}: value {} (`{s}`) is not a finite number", i + 1))),
             }
         })
         .collect()
@@ -120,11 +117,7 @@ fn emit(v: &serde_json::Value) -> anyhow::Result<()> {
 
 fn matrix_rows(t: &Frame) -> serde_json::Value {
     let m = t.to_matrix();
-    json!(
-        (0..4)
-            .map(|i| (0..4).map(|k| m[(i, k)]).collect::<Vec<_>>())
-            .collect::<Vec<_>>()
-    )
+    json!((0..4).map(|i| (0..4).map(|k| m[(i, k)]).collect::<Vec<_>>()).collect::<Vec<_>>())
 }
 
 fn check_q(q: &[f64], n: usize, dh: &std::path::Path, what: &str) -> anyhow::Result<()> {
@@ -151,15 +144,10 @@ impl Config {
 
 pub fn fk(FkArgs { at: a }: FkArgs) -> anyhow::Result<ExitCode> {
     let (robot, n, q) = a.load()?;
-    let kin = AnyKin::new(&robot)
-        .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
+    let kin = AnyKin::new(&robot).ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.dh.display())))?;
     let mut jac = vec![0.0; 6 * n];
-    let t = kin
-        .fk_jac_slice(&q, &mut jac)
-        .ok_or_else(|| invalid("--q: wrong number of values"))?;
-    let j_rows: Vec<Vec<f64>> = (0..6)
-        .map(|r| (0..n).map(|c| jac[c * 6 + r]).collect())
-        .collect();
+    let t = kin.fk_jac_slice(&q, &mut jac).ok_or_else(|| invalid("--q: wrong number of values"))?;
+    let j_rows: Vec<Vec<f64>> = (0..6).map(|r| (0..n).map(|c| jac[c * 6 + r]).collect()).collect();
     let x = rexy_robot::jog::pose_of(&t);
     let m = t.to_matrix();
     if !(m.iter().chain(&jac).chain(&x).all(|v| v.is_finite())) {
@@ -177,10 +165,7 @@ pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
     let (robot, n, q) = a.at.load()?;
     let dx = numbers(&a.dx, "--dx")?;
     if !(1..=6).contains(&a.ctrl_dofs) {
-        return Err(invalid(format!(
-            "--ctrl-dofs: {} is outside 1..=6",
-            a.ctrl_dofs
-        )));
+        return Err(invalid(format!("--ctrl-dofs: {} is outside 1..=6", a.ctrl_dofs)));
     }
     if dx.len() != a.ctrl_dofs {
         return Err(invalid(format!(
@@ -189,21 +174,14 @@ pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
             a.ctrl_dofs
         )));
     }
-    let mode = JogMode::from_name(&a.mode).ok_or_else(|| {
-        invalid(format!(
-            "--mode: `{}` is not one of world, tool, world-tool, user",
-            a.mode
-        ))
-    })?;
+    let mode = JogMode::from_name(&a.mode)
+        .ok_or_else(|| invalid(format!("--mode: `{}` is not one of world, tool, world-tool, user", a.mode)))?;
     let mut p = Vec::new();
     match (&a.p, mode) {
         (Some(text), _) => {
             let rows = numbers(text, "--p")?;
             if rows.len() != 36 {
-                return Err(invalid(format!(
-                    "--p: {} values given, 36 (6x6, row by row) needed",
-                    rows.len()
-                )));
+                return Err(invalid(format!("--p: {} values given, 36 (6x6, row by row) needed", rows.len())));
             }
             // Row-major on the command line, column-major inside.
             p = (0..36).map(|k| rows[(k % 6) * 6 + k / 6]).collect();
@@ -211,16 +189,10 @@ pub fn ik(a: IkArgs) -> anyhow::Result<ExitCode> {
         (None, JogMode::User) => return Err(invalid("--mode user needs --p (36 values)")),
         _ => {}
     }
-    let params = JogParams {
-        ctrl_dofs: a.ctrl_dofs,
-        mode,
-        ..JogParams::default()
-    };
+    let params = JogParams { ctrl_dofs: a.ctrl_dofs, mode, ..JogParams::default() };
     let jog = AnyJog::new(&robot, params)
         .ok_or_else(|| invalid(format!("{}: unsupported joint count {n}", a.at.dh.display())))?;
-    let (dq, _) = jog
-        .min_norm(&q, &dx, &p)
-        .ok_or_else(|| invalid("--q: wrong number of values"))?;
+    let (dq, _) = jog.min_norm(&q, &dx, &p).ok_or_else(|| invalid("--q: wrong number of values"))?;
     if !dq.iter().all(|v| v.is_finite()) {
         return Err(invalid(format!(
             "{}, --q, --dx: the joint velocity overflows (not finite): values too large",
@@ -249,11 +221,7 @@ fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
     let robot = load(&a.dh, a.comp.as_deref(), a.limits.as_deref())?;
     let n = robot.joints();
     if !(1..=6).contains(&a.ctrl_dofs) || a.ctrl_dofs > n {
-        return Err(invalid(format!(
-            "--ctrl-dofs: {} is outside 1..={}",
-            a.ctrl_dofs,
-            n.min(6)
-        )));
+        return Err(invalid(format!("--ctrl-dofs: {} is outside 1..={}", a.ctrl_dofs, n.min(6))));
     }
     if a.steps == 0 {
         return Err(invalid("--steps: must be at least 1"));
@@ -271,13 +239,8 @@ fn bench_jog(a: BenchJogArgs) -> anyhow::Result<ExitCode> {
     if let Some(l) = &a.limits {
         params.push(("jointsLimit", path(l)));
     }
-    let mut h = Harness::with_files::<rexy_robot::Jog>(
-        &params,
-        0.001,
-        std::path::Path::new("."),
-        &DiskFiles,
-    )
-    .map_err(|e| invalid(e.to_string()))?;
+    let mut h = Harness::with_files::<rexy_robot::Jog>(&params, 0.001, std::path::Path::new("."), &DiskFiles)
+        .map_err(|e| invalid(e.to_string()))?;
     // A generic, non-singular start inside the limits.
     let q0: Vec<f64> = match &a.q0 {
         Some(text) => {

@@ -56,7 +56,11 @@ fn check_prints_every_shipped_diagram_in_order() {
 fn bad_input_exits_2_with_file_line_col() {
     let cases = [
         ("syntax.toml", "[executive]\ntick = 0.001\n[[task]\nname = \"t\"\n", 3),
-        ("type.toml", "[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\n[[task.block]]\nname = \"i\"\ntype = \"INTGE\"\n", 7),
+        (
+            "type.toml",
+            "[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\n[[task.block]]\nname = \"i\"\ntype = \"INTGE\"\n",
+            7,
+        ),
         ("period.toml", "[executive]\ntick = 0.001\n[[task]]\nname = \"t\"\nperiod = 0.0015\n", 5),
     ];
     for (name, body, line) in cases {

@@ -51,11 +51,19 @@ fn fk_prints_t_eb_j_eb_and_x() {
 #[test]
 fn ik_solves_the_planar_arm_exactly() {
     let dh = tmp("planar2.csv", "d,a,alpha\n0,0.7,0\n0,0.4,0\n");
-    let v = json(&rexy().args(["ik", "--dh"]).arg(&dh).args(["--q", "0.3,-0.8", "--dx", "0.1,-0.05", "--ctrl-dofs", "2"]).output().unwrap());
+    let v = json(
+        &rexy()
+            .args(["ik", "--dh"])
+            .arg(&dh)
+            .args(["--q", "0.3,-0.8", "--dx", "0.1,-0.05", "--ctrl-dofs", "2"])
+            .output()
+            .unwrap(),
+    );
     let dq: Vec<f64> = v["dQ"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
     // J dq = dx with the closed-form Jacobian.
     let (q1, q12) = (0.3f64, 0.3f64 - 0.8);
-    let j = [[-0.7 * q1.sin() - 0.4 * q12.sin(), -0.4 * q12.sin()], [0.7 * q1.cos() + 0.4 * q12.cos(), 0.4 * q12.cos()]];
+    let j =
+        [[-0.7 * q1.sin() - 0.4 * q12.sin(), -0.4 * q12.sin()], [0.7 * q1.cos() + 0.4 * q12.cos(), 0.4 * q12.cos()]];
     assert!((j[0][0] * dq[0] + j[0][1] * dq[1] - 0.1).abs() < 1e-12);
     assert!((j[1][0] * dq[0] + j[1][1] * dq[1] + 0.05).abs() < 1e-12);
 }
@@ -97,7 +105,12 @@ fn bad_input_exits_2_naming_file_line_and_column() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&out.stderr).starts_with("error: "));
     }
-    let out = rexy().args(["ik", "--dh"]).arg(d.join("dh.csv")).args(["--q", "0,0,0,0,0,0", "--dx", "1,2", "--mode", "sideways"]).output().unwrap();
+    let out = rexy()
+        .args(["ik", "--dh"])
+        .arg(d.join("dh.csv"))
+        .args(["--q", "0,0,0,0,0,0", "--dx", "1,2", "--mode", "sideways"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
 
@@ -106,10 +119,8 @@ fn bad_input_exits_2_naming_file_line_and_column() {
 #[test]
 fn fk_and_ik_reject_overflowing_results() {
     let dh = tmp("huge.csv", "d,a,alpha\n1e308,1e308,0\n1e308,1e308,0\n");
-    for args in [
-        vec!["fk", "--q", "1e308,1e308"],
-        vec!["ik", "--q", "1e308,1e308", "--dx", "1,1", "--ctrl-dofs", "2"],
-    ] {
+    for args in [vec!["fk", "--q", "1e308,1e308"], vec!["ik", "--q", "1e308,1e308", "--dx", "1,1", "--ctrl-dofs", "2"]]
+    {
         let out = rexy().args(&args).arg("--dh").arg(&dh).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");

@@ -1,9 +1,9 @@
 //! Tests of the CSV parser, CSVTAB and CSVPLAY.
 
 use super::*;
+use rexy_runtime::ParamValue as P;
 use rexy_runtime::block::FileSource;
 use rexy_runtime::testing::Harness;
-use rexy_runtime::ParamValue as P;
 
 /// Files served from memory.
 struct Mem(&'static str);
@@ -139,7 +139,19 @@ fn linear_playback_interpolates_and_clamps_at_the_ends() {
     }
     // before 0.2: first row; 0.2..0.4: 1 -> 3 (dX); the jump at 0.4 takes the later row;
     // 0.4..0.8: 5 -> 1 (dX), 20 -> 0 (dY); after 0.8: last row.
-    let want = [(10.0, 1.0), (10.0, 1.0), (10.0, 1.0), (10.0, 2.0), (20.0, 5.0), (15.0, 4.0), (10.0, 3.0), (5.0, 2.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0)];
+    let want = [
+        (10.0, 1.0),
+        (10.0, 1.0),
+        (10.0, 1.0),
+        (10.0, 2.0),
+        (20.0, 5.0),
+        (15.0, 4.0),
+        (10.0, 3.0),
+        (5.0, 2.0),
+        (0.0, 1.0),
+        (0.0, 1.0),
+        (0.0, 1.0),
+    ];
     for (k, ((a, b), (wa, wb))) in ys.iter().zip(want).enumerate() {
         assert!(close(*a, wa) && close(*b, wb), "tick {k}: {ys:?}");
     }
@@ -170,7 +182,8 @@ fn run_pauses_and_r1_restarts() {
 
 #[test]
 fn loop_wraps_the_table_time() {
-    let mut h = play("t,x\n0,0\n1,10\n2,20\n", &[("LOOP", P::Bool(true)), ("interp", P::Str("linear".into()))], 0.5).unwrap();
+    let mut h =
+        play("t,x\n0,0\n1,10\n2,20\n", &[("LOOP", P::Bool(true)), ("interp", P::Str("linear".into()))], 0.5).unwrap();
     let out = run(&mut h, 9);
     let want = [0.0, 5.0, 10.0, 15.0, 0.0, 5.0, 10.0, 15.0, 0.0];
     for (k, o) in out.iter().enumerate() {

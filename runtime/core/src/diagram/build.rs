@@ -8,10 +8,10 @@ use super::format::{BlockSection, DiagramFile, LinkSection, TaskSection};
 use super::order::execution_order;
 use super::{BlockInstance, Plan, TaskPlan};
 use crate::block::{Block, BlockSpec, DiskFiles, FileSource, InitCtx, InitError, LoadedFile, PortDefault};
-use crate::error::{line_col, LoadError};
-use crate::handoff::{self, InportBlock, OutportBlock, Reader, Writer, INPORT_SPEC, OUTPORT_SPEC};
+use crate::error::{LoadError, line_col};
+use crate::handoff::{self, INPORT_SPEC, InportBlock, OUTPORT_SPEC, OutportBlock, Reader, Writer};
 use crate::param::{ParamDefault, ParamKind, ParamSpec, ParamValue};
-use crate::registry::{closest, Registry};
+use crate::registry::{Registry, closest};
 use crate::scene::SceneFn;
 use crate::signal::{SignalType, Value};
 use std::collections::{BTreeMap, HashMap};
@@ -114,7 +114,9 @@ impl Loader<'_> {
                 let first_line = self.line(&file.tasks[first].get_ref().name.span());
                 return Err(self.err(
                     t.get_ref().name.span(),
-                    format!("duplicate task name `{name}` (first defined at line {first_line}); task names must be unique"),
+                    format!(
+                        "duplicate task name `{name}` (first defined at line {first_line}); task names must be unique"
+                    ),
                 ));
             }
             task_names.insert(name.clone(), tasks.len());
@@ -135,7 +137,9 @@ impl Loader<'_> {
         let ts = t.get_ref();
         let name = ts.name.get_ref();
         if name.is_empty() || name.contains(['/', '.', ' ']) {
-            return Err(self.err(ts.name.span(), format!("invalid task name `{name}`: use letters, digits, `_` or `-`")));
+            return Err(
+                self.err(ts.name.span(), format!("invalid task name `{name}`: use letters, digits, `_` or `-`"))
+            );
         }
         let factor = match (&ts.factor, &ts.period) {
             (Some(_), Some(p)) => {
@@ -179,7 +183,8 @@ impl Loader<'_> {
         // Periods and offsets up to about a day; beyond, nanosecond arithmetic could overflow.
         const MAX_NS: u64 = 100_000 * 1_000_000_000;
         if factor.checked_mul(tick_ns).is_none_or(|p| p > MAX_NS) {
-            let span = ts.factor.as_ref().map(|f| f.span()).or(ts.period.as_ref().map(|p| p.span())).unwrap_or(ts.name.span());
+            let span =
+                ts.factor.as_ref().map(|f| f.span()).or(ts.period.as_ref().map(|p| p.span())).unwrap_or(ts.name.span());
             return Err(self.err(span, "the task period is too long (at most 100000 s)"));
         }
         if offset_ticks.checked_mul(tick_ns).is_none_or(|o| o > MAX_NS) {
@@ -259,7 +264,12 @@ impl Loader<'_> {
             }
             InitError::File { path, line, col, msg } => {
                 let (dl, _) = line_col(self.text, bs.name.span().start);
-                LoadError { file: path, line, col, msg: format!("{msg} (loaded by {who}, {}:{dl})", self.path.display()) }
+                LoadError {
+                    file: path,
+                    line,
+                    col,
+                    msg: format!("{msg} (loaded by {who}, {}:{dl})", self.path.display()),
+                }
             }
             InitError::Other(msg) => self.err(bs.name.span(), format!("{who}: {msg}")),
         }
@@ -278,11 +288,12 @@ impl Loader<'_> {
                 } else {
                     format!("its parameters are {}", spec.params.iter().map(|p| p.name).collect::<Vec<_>>().join(", "))
                 };
-                return Err(self.err(k.span(), format!("block type `{}` has no parameter `{key}`{hint}; {known}", spec.name)));
+                return Err(
+                    self.err(k.span(), format!("block type `{}` has no parameter `{key}`{hint}; {known}", spec.name))
+                );
             };
-            let value = convert(ps, v.get_ref()).map_err(|msg| {
-                self.err(v.span(), format!("parameter `{key}` of `{}`: {msg}", bs.name.get_ref()))
-            })?;
+            let value = convert(ps, v.get_ref())
+                .map_err(|msg| self.err(v.span(), format!("parameter `{key}` of `{}`: {msg}", bs.name.get_ref())))?;
             out.insert(key.to_string(), value);
         }
         for ps in spec.params {
@@ -318,8 +329,9 @@ impl Loader<'_> {
             return Err(self.err(s.span(), format!("`{text}` is not `BLOCK.port`")));
         };
         let Some(bi) = task.blocks.iter().position(|b| b.name == bname) else {
-            let hint =
-                closest(bname, task.blocks.iter().map(|b| b.name.as_str())).map(|c| format!(" (did you mean `{c}`?)")).unwrap_or_default();
+            let hint = closest(bname, task.blocks.iter().map(|b| b.name.as_str()))
+                .map(|c| format!(" (did you mean `{c}`?)"))
+                .unwrap_or_default();
             return Err(self.err(s.span(), format!("no block `{bname}` in task `{}`{hint}", task.name)));
         };
         let b = &task.blocks[bi];
@@ -332,7 +344,8 @@ impl Loader<'_> {
             let why = if output { "links go from an output to inputs" } else { "links go to inputs" };
             return Err(self.err(s.span(), format!("`{pname}` is not an {dir} of `{bname}` ({}): {why}", b.spec.name)));
         }
-        let hint = closest(pname, ports.iter().map(|p| p.name)).map(|c| format!(" (did you mean `{c}`?)")).unwrap_or_default();
+        let hint =
+            closest(pname, ports.iter().map(|p| p.name)).map(|c| format!(" (did you mean `{c}`?)")).unwrap_or_default();
         let list = ports.iter().map(|p| p.name).collect::<Vec<_>>().join(", ");
         Err(self.err(
             s.span(),
@@ -363,7 +376,10 @@ impl Loader<'_> {
                 if dst.0 == src.0 {
                     return Err(self.err(
                         to.span(),
-                        format!("`{}` reads its own output: put an LPBRK (unit delay) in the loop", task.blocks[src.0].name),
+                        format!(
+                            "`{}` reads its own output: put an LPBRK (unit delay) in the loop",
+                            task.blocks[src.0].name
+                        ),
                     ));
                 }
                 out.push(PLink { src, dst, span: to.span() });
@@ -411,7 +427,10 @@ impl Loader<'_> {
                         Some(&(ot, _)) if tasks[ot].name == t.name => {
                             return Err(self.err(
                                 b.span.clone(),
-                                format!("Inport `{}` and its Outport are both in task `{}`: inside a task, use a link", b.name, t.name),
+                                format!(
+                                    "Inport `{}` and its Outport are both in task `{}`: inside a task, use a link",
+                                    b.name, t.name
+                                ),
                             ));
                         }
                         Some(_) => {}
@@ -645,13 +664,15 @@ fn convert(ps: &ParamSpec, v: &toml::Value) -> Result<ParamValue, String> {
             return Err("must be a finite number".into());
         }
         if let Some(lo) = ps.min
-            && x < lo {
-                return Err(format!("{x} is below the minimum {lo}"));
-            }
+            && x < lo
+        {
+            return Err(format!("{x} is below the minimum {lo}"));
+        }
         if let Some(hi) = ps.max
-            && x > hi {
-                return Err(format!("{x} is above the maximum {hi}"));
-            }
+            && x > hi
+        {
+            return Err(format!("{x} is above the maximum {hi}"));
+        }
         Ok(())
     };
     let found = v.type_str();
@@ -672,7 +693,8 @@ fn convert(ps: &ParamSpec, v: &toml::Value) -> Result<ParamValue, String> {
         ParamKind::Choice(choices) => {
             let s = v.as_str().ok_or_else(|| want(&format!("one of {}", choices.join(", "))))?;
             if !choices.contains(&s) {
-                let hint = closest(s, choices.iter().copied()).map(|c| format!(" (did you mean `{c}`?)")).unwrap_or_default();
+                let hint =
+                    closest(s, choices.iter().copied()).map(|c| format!(" (did you mean `{c}`?)")).unwrap_or_default();
                 return Err(format!("`{s}` is not one of {}{hint}", choices.join(", ")));
             }
             ParamValue::Str(s.to_string())
@@ -699,9 +721,10 @@ fn convert(ps: &ParamSpec, v: &toml::Value) -> Result<ParamValue, String> {
                     vals.push(x);
                 }
                 if let Some(first) = out.first()
-                    && first.len() != vals.len() {
-                        return Err(format!("row {r} has {} elements, row 0 has {}", vals.len(), first.len()));
-                    }
+                    && first.len() != vals.len()
+                {
+                    return Err(format!("row {r} has {} elements, row 0 has {}", vals.len(), first.len()));
+                }
                 out.push(vals);
             }
             ParamValue::RealMatrix(out)

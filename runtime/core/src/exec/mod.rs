@@ -10,8 +10,8 @@ pub mod task;
 pub use realtime::run_realtime;
 pub use sim::{run_sim, run_sim_observed};
 
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 /// How to run.
 #[derive(Debug, Clone, Default)]

@@ -25,7 +25,11 @@ const STOP_POLL_NS: u64 = 50_000_000;
 
 /// Runs `plan` in real time until `opts.duration_ns` of nominal time has passed (every tick with
 /// nominal time below it) or a stop is requested.
-pub fn run_realtime(plan: Plan, opts: &RunOptions, mut recorder: Option<Box<dyn RunRecorder>>) -> Result<RunStats, ExecError> {
+pub fn run_realtime(
+    plan: Plan,
+    opts: &RunOptions,
+    mut recorder: Option<Box<dyn RunRecorder>>,
+) -> Result<RunStats, ExecError> {
     let memory_problem = if opts.realtime { lock_memory() } else { None };
     let priority_problem: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
     let stop = opts.stop.clone().unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
@@ -52,9 +56,10 @@ pub fn run_realtime(plan: Plan, opts: &RunOptions, mut recorder: Option<Box<dyn 
             .spawn(move || {
                 if want_rt
                     && let Err(e) = raise_priority(prio)
-                        && let Ok(mut p) = priority_problem.lock() {
-                            p.get_or_insert(e);
-                        }
+                    && let Ok(mut p) = priority_problem.lock()
+                {
+                    p.get_or_insert(e);
+                }
                 task_loop(runner, start, duration, &stop)
             })
             .map_err(|e| ExecError::Spawn(e.to_string()))?;
@@ -75,7 +80,8 @@ pub fn run_realtime(plan: Plan, opts: &RunOptions, mut recorder: Option<Box<dyn 
         warnings.push(w);
     }
     let nominal_ns = if duration == u64::MAX { end.saturating_sub(start) } else { duration };
-    let stats = RunStats { tasks, mode: "realtime".into(), wall_ns: end.saturating_sub(start), nominal_ns, warnings, faults };
+    let stats =
+        RunStats { tasks, mode: "realtime".into(), wall_ns: end.saturating_sub(start), nominal_ns, warnings, faults };
     if let Some(r) = recorder.as_mut() {
         r.finish(&stats).map_err(ExecError::Recorder)?;
     }
@@ -167,7 +173,10 @@ fn lock_memory() -> Option<String> {
     let mut rl = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
     // SAFETY: getrlimit writes into the valid `rl`; geteuid has no preconditions.
     let (limited, root) = unsafe {
-        (libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut rl) != 0 || rl.rlim_cur != libc::RLIM_INFINITY, libc::geteuid() == 0)
+        (
+            libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut rl) != 0 || rl.rlim_cur != libc::RLIM_INFINITY,
+            libc::geteuid() == 0,
+        )
     };
     if limited && !root {
         return Some(format!("RLIMIT_MEMLOCK is {} KiB", rl.rlim_cur / 1024));

@@ -3,11 +3,11 @@
 //! path: it allocates nothing and takes no lock. A panicking block is contained: it is stopped
 //! (its outputs keep their last values), the fault is counted and reported.
 
+use crate::block::{Io, StepCtx};
 use crate::diagram::TaskPlan;
 use crate::record::{RunRecorder, TaskRecorder, TickInfo};
-use crate::block::{Io, StepCtx};
 use crate::stats::TaskStats;
-use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::panic::{AssertUnwindSafe, catch_unwind};
 
 /// A task ready to tick: its plan, its statistics, its recorder.
 pub struct TaskRunner {

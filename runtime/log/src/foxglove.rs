@@ -17,26 +17,27 @@ fn finite(xs: &[f64]) -> bool {
     xs.iter().all(|x| x.is_finite())
 }
 
-fn push_xyz(buf: &mut Vec<u8>, v: &[f64; 3]) {
-    buf.extend_from_slice(b"{\"x\":");
-    push_f64(buf, v[0]);
-    buf.extend_from_slice(b",\"y\":");
-    push_f64(buf, v[1]);
-    buf.extend_from_slice(b",\"z\":");
-    push_f64(buf, v[2]);
+/// Writes `{"k0":v0,"k1":v1,...}` (keys and values paired in order).
+fn push_object(buf: &mut Vec<u8>, keys: &[&str], values: &[f64]) {
+    buf.push(b'{');
+    for (i, (k, v)) in keys.iter().zip(values).enumerate() {
+        if i > 0 {
+            buf.push(b',');
+        }
+        buf.push(b'"');
+        buf.extend_from_slice(k.as_bytes());
+        buf.extend_from_slice(b"\":");
+        push_f64(buf, *v);
+    }
     buf.push(b'}');
 }
 
+fn push_xyz(buf: &mut Vec<u8>, v: &[f64; 3]) {
+    push_object(buf, &["x", "y", "z"], v);
+}
+
 fn push_quat(buf: &mut Vec<u8>, q: &[f64; 4]) {
-    buf.extend_from_slice(b"{\"x\":");
-    push_f64(buf, q[0]);
-    buf.extend_from_slice(b",\"y\":");
-    push_f64(buf, q[1]);
-    buf.extend_from_slice(b",\"z\":");
-    push_f64(buf, q[2]);
-    buf.extend_from_slice(b",\"w\":");
-    push_f64(buf, q[3]);
-    buf.push(b'}');
+    push_object(buf, &["x", "y", "z", "w"], q);
 }
 
 /// Writes one `foxglove.FrameTransform` into `buf` (cleared first). False (and `buf` empty)

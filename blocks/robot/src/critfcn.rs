@@ -2,28 +2,21 @@
 //! gradient. Two parts, weighted by the gain inputs:
 //! - joint-limit avoidance, eq. (10) with a weight per joint:
 //!   `w_l = -1/(2n) sum_i c_i ((q_i - qmid_i) / (qmax_i - qmin_i))^2`, gradient analytic;
-//! - cylinder-obstacle avoidance: for every obstacle `o` (axis point, axis direction, diameter,
-//!   infinite height) and every link `k` (the segment between consecutive frame origins: base,
-//!   joint frames 1..n, tool), the clearance `c_ok = dist(segment_k, axis_o) - diameter_o/2`;
-//!   `w_o = -sum_o sum_k weight_ok / max(c_ok, C_MIN)`, which grows as the links move away;
-//!   gradient by central finite differences on fixed-size buffers.
+//! - cylinder-obstacle avoidance ([`crate::obstacle`]): for every obstacle `o` and every link
+//!   `k` with a non-zero weight, a saturating barrier `P` on the clearance `c_ok` (influence
+//!   distance `obstacleInfluence`): `w_o = -sum weight_ok P(c_ok)`, bounded slope, finite and
+//!   C2 through contact and inside; gradient analytic from the links' point Jacobians.
 //!
 //! It runs in a slow task; JOG reads `critFcn_W` and `critFcn_dW_dQ` through the executive's
 //! Outport/Inport hand-off. Nothing in `step` allocates.
 
 use crate::block::load_robot;
 use crate::kin::{AnyKin, Frame};
-use crate::model::MAX_JOINTS;
-use nalgebra::Vector3;
+use crate::model::{JointType, MAX_JOINTS};
+pub use crate::obstacle::OBSTACLE_COLS;
+use crate::obstacle::{self, AUTO_INFLUENCE_FRACTION, Barrier};
 use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
 use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx};
-
-/// Smallest clearance used in the obstacle objective (m): keeps `w` finite at contact.
-pub const C_MIN: f64 = 1e-3;
-/// Finite-difference step for the obstacle gradient (rad or m).
-pub const FD_STEP: f64 = 1e-6;
-/// Columns of `obstacleDef` before the per-link weights.
-pub const OBSTACLE_COLS: usize = 7;
 
 const INPUTS: &[PortSpec] = &[
     PortSpec::vector("Q", "numOfJoints", "joint positions (from JOG's Q)").unit("rad | m"),
@@ -44,9 +37,19 @@ const INPUTS: &[PortSpec] = &[
 const OUTPUTS: &[PortSpec] = &[
     PortSpec::real("critFcn_W", "objective w = g_l w_l + g_o w_o"),
     PortSpec::vector("critFcn_dW_dQ", "numOfJoints", "gradient dw/dQ"),
-    PortSpec::real("minClearance", "smallest link clearance to a cylinder surface (inf without obstacles)").unit("m"),
+    PortSpec::real(
+        "minClearance",
+        "smallest clearance of a weighted link to a cylinder surface, negative inside (inf: none weighted)",
+    )
+    .unit("m"),
     PortSpec::matrix("obstacles", "numOfObstacles x (8 + numOfJoints)", "obstacleDef as used (for the 3-D scene)"),
     PortSpec::int("iE", "0 ok, 1 a non-finite input (outputs hold their last good values)"),
+    PortSpec::vector(
+        "clearance",
+        "numOfJoints + 1",
+        "each link's smallest clearance over the obstacles that weight it (inf: none)",
+    )
+    .unit("m"),
 ];
 
 const PARAMS: &[ParamSpec] = &[
@@ -62,6 +65,14 @@ const PARAMS: &[ParamSpec] = &[
     ParamSpec::new("numOfObstacles", K::Int, D::Int(0), "number of cylinder obstacles (rows of obstacleDef)")
         .min(0.0)
         .max(64.0),
+    ParamSpec::new(
+        "obstacleInfluence",
+        K::Real,
+        D::Real(0.0),
+        "influence distance d of the obstacle barrier: no effect at clearances beyond it; 0 = a tenth of the robot's reach",
+    )
+    .unit("m")
+    .min(0.0),
 ];
 
 static SPEC: BlockSpec = BlockSpec {
@@ -71,8 +82,9 @@ static SPEC: BlockSpec = BlockSpec {
 handed to JOG over Outport/Inport. `W = g_l w_l + g_o w_o`: joint limits, eq. (10) with \
 weights, `w_l = -1/(2n) sum_i c_i ((q_i - qmid_i)/(qmax_i - qmin_i))^2` (analytic gradient); \
 cylinder obstacles (axis point, direction, diameter, infinite height, a weight per link), \
-`w_o = -sum weight / max(clearance, 1 mm)` with the clearance of each link segment (base, joint \
-frames, tool) from each cylinder surface (central finite-difference gradient).",
+`w_o = -sum weight P(clearance)` over the weighted link segments (base, joint frames, tool), `P` a \
+saturating barrier with influence distance `obstacleInfluence` (0 beyond it, slope 1 at and \
+inside the surface), analytic gradient from the links' point Jacobians.",
     inputs: INPUTS,
     outputs: OUTPUTS,
     params: PARAMS,
@@ -86,24 +98,17 @@ pub struct CritFcn {
     qmid: Vec<f64>,
     /// `1 / (qmax - qmin)^2`, 0 for joints without finite limits.
     inv_range2: Vec<f64>,
-    q: Vec<f64>,
+    prismatic: Vec<bool>,
+    barrier: Barrier,
     grad: Vec<f64>,
     scratch: Vec<f64>,
+    /// Each link's clearance (last good, and scratch).
+    clearance: Vec<f64>,
+    clearance_scratch: Vec<f64>,
     /// Last good `obstacleDef` (column-major).
     def: Vec<f64>,
     w: f64,
     min_clear: f64,
-}
-
-/// Distance from segment `a`-`b` to the line through `c` along unit `u`.
-pub fn segment_line_distance(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>, u: &Vector3<f64>) -> f64 {
-    let perp = |x: Vector3<f64>| x - u * u.dot(&x);
-    let pa = perp(a - c);
-    let pb = perp(b - c);
-    let d = pb - pa;
-    let dd = d.norm_squared();
-    let t = if dd > 0.0 { (-pa.dot(&d) / dd).clamp(0.0, 1.0) } else { 0.0 };
-    (pa + d * t).norm()
 }
 
 impl CritFcn {
@@ -119,37 +124,6 @@ impl CritFcn {
             grad[i] -= gain * c * e * self.inv_range2[i] / n;
         }
         gain * w
-    }
-
-    /// The obstacle part at `q` and the smallest clearance.
-    fn obstacle_part(&self, q: &[f64], def: &[f64], rows: usize) -> (f64, f64) {
-        let mut frames = [Frame::identity(); MAX_JOINTS + 2];
-        if rows == 0 || !self.kin.frames_slice(q, &mut frames[..self.n + 2]) {
-            return (0.0, f64::INFINITY);
-        }
-        let links = self.n + 1;
-        let at = |r: usize, c: usize| def.get(c * rows + r).copied().unwrap_or(0.0);
-        let mut w = 0.0;
-        let mut min_clear = f64::INFINITY;
-        for o in 0..rows {
-            let c = Vector3::new(at(o, 0), at(o, 1), at(o, 2));
-            let u = Vector3::new(at(o, 3), at(o, 4), at(o, 5));
-            let un = u.norm();
-            if un == 0.0 {
-                continue;
-            }
-            let u = u / un;
-            let radius = 0.5 * at(o, 6);
-            for k in 0..links {
-                let clear = segment_line_distance(&frames[k].p, &frames[k + 1].p, &c, &u) - radius;
-                min_clear = min_clear.min(clear);
-                let weight = at(o, OBSTACLE_COLS + k);
-                if weight != 0.0 {
-                    w -= weight / clear.max(C_MIN);
-                }
-            }
-        }
-        (w, min_clear)
     }
 }
 
@@ -172,21 +146,33 @@ impl Block for CritFcn {
                 inv_range2[i] = 1.0 / ((l.qmax - l.qmin) * (l.qmax - l.qmin));
             }
         }
+        let influence = match ctx.real("obstacleInfluence") {
+            d if d > 0.0 && d.is_finite() => d,
+            _ => AUTO_INFLUENCE_FRACTION * obstacle::reach(&robot),
+        };
+        if !(influence > 0.0 && influence.is_finite()) {
+            return Err(InitError::param("obstacleInfluence", "the robot has no length: give a positive value"));
+        }
+        let prismatic = robot.dh.iter().map(|r| r.kind == JointType::Prismatic).collect();
         let cols = OBSTACLE_COLS + n + 1;
         ctx.set_input_type("Q", SignalType::Vector(n));
         ctx.set_input_type("jointsLimitWeight", SignalType::Vector(n));
         ctx.set_input_type("obstacleDef", SignalType::Matrix(obstacles, cols));
         ctx.set_output_type("critFcn_dW_dQ", SignalType::Vector(n));
         ctx.set_output_type("obstacles", SignalType::Matrix(obstacles, cols));
+        ctx.set_output_type("clearance", SignalType::Vector(n + 1));
         Ok(CritFcn {
             kin,
             n,
             obstacles,
             qmid,
             inv_range2,
-            q: vec![0.0; n],
+            prismatic,
+            barrier: Barrier { influence },
             grad: vec![0.0; n],
             scratch: vec![0.0; n],
+            clearance: vec![f64::INFINITY; n + 1],
+            clearance_scratch: vec![f64::INFINITY; n + 1],
             def: vec![0.0; obstacles * cols],
             w: 0.0,
             min_clear: f64::INFINITY,
@@ -214,36 +200,41 @@ impl Block for CritFcn {
         io.set_vector(1, &self.grad);
         io.set_real(2, self.min_clear);
         io.set_vector(3, &self.def);
+        io.set_vector(5, &self.clearance);
     }
 }
 
 impl CritFcn {
-    /// Computes `w`, its gradient and the clearance into the block's state; false (state
+    /// Computes `w`, its gradient and the clearances into the block's state; false (state
     /// unchanged) if the result is not finite.
-    #[allow(clippy::needless_range_loop)]
-    fn evaluate(&mut self, q_in: &[f64], weights: &[f64], def: &[f64], gl: f64, go: f64) -> bool {
-        self.q.copy_from_slice(q_in);
+    fn evaluate(&mut self, q: &[f64], weights: &[f64], def: &[f64], gl: f64, go: f64) -> bool {
         self.scratch.iter_mut().for_each(|g| *g = 0.0);
         let mut grad = std::mem::take(&mut self.scratch);
-        let mut w = self.limits_part(q_in, weights, gl, &mut grad);
-        let (wo, min_clear) = self.obstacle_part(q_in, def, self.obstacles);
-        w += go * wo;
-        if self.obstacles > 0 && go != 0.0 {
-            for i in 0..self.n {
-                let qi = self.q[i];
-                self.q[i] = qi + FD_STEP;
-                let (wp, _) = self.obstacle_part(&self.q, def, self.obstacles);
-                self.q[i] = qi - FD_STEP;
-                let (wm, _) = self.obstacle_part(&self.q, def, self.obstacles);
-                self.q[i] = qi;
-                grad[i] += go * (wp - wm) / (2.0 * FD_STEP);
-            }
+        let mut w = self.limits_part(q, weights, gl, &mut grad);
+        let mut frames = [Frame::identity(); MAX_JOINTS + 2];
+        let mut min_clear = f64::INFINITY;
+        let mut ok = true;
+        if self.obstacles > 0 {
+            ok = self.kin.frames_slice(q, &mut frames[..self.n + 2]);
+            let e = obstacle::evaluate(
+                &frames[..self.n + 2],
+                &self.prismatic,
+                def,
+                self.obstacles,
+                &self.barrier,
+                go,
+                &mut grad,
+                &mut self.clearance_scratch,
+            );
+            w += go * e.w;
+            min_clear = e.min_clearance;
         }
-        let ok = w.is_finite() && grad.iter().all(|g| g.is_finite());
+        ok = ok && w.is_finite() && grad.iter().all(|g| g.is_finite()) && !min_clear.is_nan();
         if ok {
             self.w = w;
             self.min_clear = min_clear;
             self.grad.copy_from_slice(&grad);
+            self.clearance.copy_from_slice(&self.clearance_scratch);
         }
         self.scratch = grad;
         ok

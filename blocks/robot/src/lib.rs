@@ -9,6 +9,7 @@
 //! - [`userframe`]: built-in user-defined jog frames (ROBIN 1 laser plane, ROBIN 2 pipe);
 //! - [`block`]: the `JOG` block, a thin wrapper of [`jog`];
 //! - [`critfcn`]: the `critFcn` block (joint-limit and cylinder-obstacle objective and gradient);
+//! - [`obstacle`]: link clearances from cylinders, the saturating barrier and its gradient;
 //! - [`scene`]: what JOG and critFcn add to a log's 3-D scene.
 //!
 //! It knows nothing of diagrams, tasks or logs beyond the block API of `rexy-runtime`.
@@ -18,6 +19,7 @@ pub mod critfcn;
 pub mod jog;
 pub mod kin;
 pub mod model;
+pub mod obstacle;
 pub mod scene;
 pub mod solve;
 pub mod userframe;

@@ -103,7 +103,9 @@ fn jog_and_critfcn_steps_allocate_nothing() {
         assert!(h.vector("Q").iter().all(|v| v.is_finite()));
     }
 
-    let extra = vec![("numOfObstacles", ParamValue::Int(2))];
+    // An influence distance of 1 m: every link is inside the barrier's reach, so the gradient
+    // path runs for every link (some inside the cylinders, clearance < 0).
+    let extra = vec![("numOfObstacles", ParamValue::Int(2)), ("obstacleInfluence", ParamValue::Real(1.0))];
     let mut h = Harness::new::<rexy_robot::CritFcn>(&params("robin2", extra), 0.02).unwrap();
     let mut def = nalgebra::DMatrix::<f64>::zeros(2, 7 + 9);
     for (r, row) in [[0.3, 0.2, 0.1, 1.0, 0.0, 0.0, 0.08], [0.0, -0.3, 0.2, 0.0, 0.3, 1.0, 0.05]].iter().enumerate() {
@@ -123,4 +125,5 @@ fn jog_and_critfcn_steps_allocate_nothing() {
     });
     assert_eq!(allocs, 0, "critFcn step allocated {allocs} times");
     assert!(h.real("critFcn_W").is_finite() && h.real("critFcn_W") < 0.0);
+    assert!(h.vector("critFcn_dW_dQ").iter().any(|g| *g != 0.0) && h.real("minClearance") < 1.0);
 }

@@ -10,7 +10,7 @@
 //!   clearance, zero beyond the influence distance, and a step along it takes a link that is
 //!   inside a cylinder out (its independent clearance grows).
 
-use nalgebra::{DMatrix, Matrix4, Vector3};
+use nalgebra::{DMatrix, Vector3};
 use rexy_runtime::block::FileSource;
 use rexy_runtime::testing::Harness;
 use rexy_runtime::{ParamValue, Value};
@@ -18,6 +18,9 @@ use std::collections::HashMap;
 use std::path::Path;
 
 mod common;
+#[path = "common/indep.rs"]
+mod indep;
+use indep::{TestRobot, dist_segment_line, penalty};
 
 // ---------------------------------------------------------------------------------------------
 // A small deterministic random source (splitmix64).
@@ -43,97 +46,6 @@ impl Rng {
                 return v.normalize();
             }
         }
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// The independent model.
-
-#[derive(Debug, Clone)]
-struct TestRobot {
-    /// d, a, alpha, theta, prismatic
-    dh: Vec<(f64, f64, f64, f64, bool)>,
-    base: [f64; 6],
-    tool: [f64; 6],
-    limits: Vec<(f64, f64)>,
-}
-
-fn rot_x(a: f64) -> Matrix4<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix4::new(1.0, 0.0, 0.0, 0.0, 0.0, c, -s, 0.0, 0.0, s, c, 0.0, 0.0, 0.0, 0.0, 1.0)
-}
-fn rot_y(a: f64) -> Matrix4<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix4::new(c, 0.0, s, 0.0, 0.0, 1.0, 0.0, 0.0, -s, 0.0, c, 0.0, 0.0, 0.0, 0.0, 1.0)
-}
-fn rot_z(a: f64) -> Matrix4<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix4::new(c, -s, 0.0, 0.0, s, c, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-}
-fn trans(x: f64, y: f64, z: f64) -> Matrix4<f64> {
-    let mut m = Matrix4::identity();
-    m[(0, 3)] = x;
-    m[(1, 3)] = y;
-    m[(2, 3)] = z;
-    m
-}
-fn comp(p: &[f64; 6]) -> Matrix4<f64> {
-    trans(p[0], p[1], p[2]) * rot_z(p[3]) * rot_y(p[4]) * rot_x(p[5])
-}
-
-impl TestRobot {
-    fn n(&self) -> usize {
-        self.dh.len()
-    }
-    /// Origins of base frame 0, DH frames 1..n and the tool.
-    fn points(&self, q: &[f64]) -> Vec<Vector3<f64>> {
-        let mut t = comp(&self.base);
-        let mut out = vec![t.fixed_view::<3, 1>(0, 3).into_owned()];
-        for (i, &(d, a, alpha, theta, prismatic)) in self.dh.iter().enumerate() {
-            let (th, dd) = if prismatic { (theta, d + q[i]) } else { (theta + q[i], d) };
-            t = t * rot_z(th) * trans(0.0, 0.0, dd) * trans(a, 0.0, 0.0) * rot_x(alpha);
-            out.push(t.fixed_view::<3, 1>(0, 3).into_owned());
-        }
-        t *= comp(&self.tool);
-        out.push(t.fixed_view::<3, 1>(0, 3).into_owned());
-        out
-    }
-    fn csv(&self) -> (String, String, String) {
-        let mut dh = String::from("joint,d,a,alpha,theta,type\n");
-        let mut lim = String::from("joint,qmin,qmax,dqmax\n");
-        for (i, (d, a, al, th, p)) in self.dh.iter().enumerate() {
-            dh += &format!("j{i},{d:e},{a:e},{al:e},{th:e},{}\n", if *p { "P" } else { "R" });
-            lim += &format!("j{i},{:e},{:e},1.0\n", self.limits[i].0, self.limits[i].1);
-        }
-        let row = |name: &str, p: &[f64; 6]| {
-            format!("{name},{:e},{:e},{:e},{:e},{:e},{:e}\n", p[0], p[1], p[2], p[3], p[4], p[5])
-        };
-        let comp = format!("frame,x,y,z,gamma,beta,alpha\n{}{}", row("base", &self.base), row("endEff", &self.tool));
-        (dh, comp, lim)
-    }
-}
-
-/// Distance from segment `a`-`b` to the line through `c` along `dir` (any length): the point
-/// `a + t (b - a)` is at distance `|((a - c) + t (b - a)) x u|` from the line, a quadratic in `t`
-/// minimised in closed form and clamped to the segment.
-fn dist_segment_line(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>, dir: &Vector3<f64>) -> f64 {
-    let u = dir / dir.norm();
-    let p0 = (a - c).cross(&u);
-    let s = (b - a).cross(&u);
-    let ss = s.dot(&s);
-    let t = if ss == 0.0 { 0.0 } else { (-p0.dot(&s) / ss).clamp(0.0, 1.0) };
-    (p0 + s * t).norm()
-}
-
-/// The barrier of docs/critfcn.md, written out from the formula.
-fn penalty(c: f64, d: f64) -> f64 {
-    if c >= d {
-        0.0
-    } else if c <= 0.0 {
-        d / 2.0 - c
-    } else {
-        let u = 1.0 - c / d;
-        d * (u.powi(3) - u.powi(4) / 2.0)
     }
 }
 
@@ -516,12 +428,13 @@ fn the_default_influence_distance_is_a_tenth_of_the_reach() {
     let mut h = shipped_harness("robin2", 1);
     h.set_real("limitAvoidance_gain", 0.0);
     let q = [0.2, 0.3, -0.4, 0.5, 0.1, -0.3, 0.2, 0.1];
-    // The tool link's end: a vertical cylinder whose surface is `c` from the tool origin, on
-    // the far side from the link.
+    // The far end of the last link with a horizontal extent: a vertical cylinder whose surface
+    // is `c` from it, beyond it.
     let kin = rexy_robot::kin::Kin::<8>::new(&robot).unwrap();
     let mut frames = [rexy_robot::kin::Frame::identity(); 10];
     kin.frames(&nalgebra::SVector::<f64, 8>::from_column_slice(&q), &mut frames);
-    let (a, b) = (frames[8].p, frames[9].p);
+    let k = (0..9).rev().find(|k| (frames[k + 1].p - frames[*k].p).xy().norm() > 0.01).unwrap();
+    let (a, b) = (frames[k].p, frames[k + 1].p);
     let out = Vector3::new(b.x - a.x, b.y - a.y, 0.0).normalize();
     let radius = 0.05;
     let at = |c: f64| {
@@ -530,7 +443,7 @@ fn the_default_influence_distance_is_a_tenth_of_the_reach() {
         for (i, v) in [centre.x, centre.y, 0.0, 0.0, 0.0, 1.0, 2.0 * radius].iter().enumerate() {
             def[(0, i)] = *v;
         }
-        def[(0, 15)] = 1.0;
+        def[(0, 7 + k)] = 1.0;
         def
     };
     for (c, engaged) in [(0.99 * d, true), (1.01 * d, false)] {

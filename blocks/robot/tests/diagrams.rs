@@ -1,9 +1,7 @@
-//! The shipped JOG diagrams, loaded with the real loader and run by the simulated executive
-//! (JOG in a 1 kHz task, critFcn in a 50 Hz task over Outport/Inport): what their comments
-//! promise, checked on the recorded outputs.
+//! The shipped JOG diagrams, loaded with the real loader and run by the simulated executive:
+//! what their comments promise, checked on the recorded outputs.
 
 mod common;
-use rexy_robot::userframe::laser_spot;
 use rexy_runtime::diagram::load_file;
 use rexy_runtime::exec::{RunOptions, run_sim};
 use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
@@ -98,47 +96,5 @@ fn jog_iiwa_follows_the_script() {
     assert_eq!(x_at(8500), x_at(8999));
 }
 
-#[test]
-fn jog_robin1_draws_a_closed_square_with_the_laser() {
-    let trace = run("jog_robin1.toml", "JOG_robin1", 13);
-    check_safe(&trace, "robin1");
-    let robot = common::shipped("robin1");
-    let kin = rexy_robot::kin::Kin::<6>::new(&robot).unwrap();
-    let (o, z) = (nalgebra::Vector3::new(0.6, 0.0, 0.0), nalgebra::Vector3::new(-1.0, 0.0, 0.0));
-    let spot = |k: usize| {
-        let q = nalgebra::SVector::<f64, 6>::from_column_slice(get(&trace[k].1, "Q").as_slice());
-        laser_spot(&kin.fk(&q), &o, &z).unwrap().0
-    };
-    let s0 = spot(0);
-    let s1 = spot(3000); // 3 s into the first side: 2 mm of ramp + 2 cm/s x 2.8 s along -y world
-    assert!((s1[1] - s0[1] + 0.058).abs() < 1e-3 && (s1[2] - s0[2]).abs() < 1e-3, "{s0} -> {s1}");
-    let s_end = spot(12_999);
-    assert!((s_end - s0).norm() < 1e-3, "the square closes: {s0} -> {s_end}");
-    // The joints moved in the null space too (4 redundant DoFs, joint-limit objective).
-    assert!(trace.iter().all(|(_, o)| get(o, "iE").as_int() == 0));
-}
-
-#[test]
-fn jog_robin2_keeps_clear_of_the_inlet_pipes() {
-    let jog = run("jog_robin2.toml", "JOG_robin2", 9);
-    check_safe(&jog, "robin2");
-    // In pipe coordinates (axis = base z): 8 cm along the pipe by 4.5 s, then 7.2 cm of arc
-    // around it from 4.5 s to 8.2 s (the arc's ramp-in began at 4 s), the radius unchanged.
-    let x = |ms: usize| get(&jog[ms].1, "X").as_slice().to_vec();
-    let (a, b, c) = (x(0), x(4500), x(8200));
-    let radius = |p: &[f64]| p[0].hypot(p[1]);
-    assert!((b[2] - a[2] - 0.08).abs() < 5e-4, "along: {}", b[2] - a[2]);
-    let arc = radius(&b) * (c[1].atan2(c[0]) - b[1].atan2(b[0]));
-    assert!((arc.abs() - 0.072).abs() < 5e-4, "around: {arc}");
-    assert!((radius(&c) - radius(&a)).abs() < 5e-4 && (c[2] - b[2]).abs() < 5e-4);
-    let crit = run("jog_robin2.toml", "critFcn_robin2", 9);
-    assert_eq!(crit.len(), 450);
-    for (t, o) in &crit {
-        assert!(get(o, "critFcn_W").as_real().is_finite());
-        assert!(get(o, "minClearance").as_real() > 0.0, "t = {t}: a link touches an inlet pipe");
-    }
-    // critFcn's gradient reached JOG: the objective is not left where it started.
-    let w0 = get(&crit[1].1, "critFcn_W").as_real();
-    let w1 = get(&crit[crit.len() - 1].1, "critFcn_W").as_real();
-    assert!(w1 != w0);
-}
+// The ROBIN scenarios (avoidance on and off, judged from the recorded Q) are in
+// tests/robin_scenarios.rs.

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The whole test suite: installs what the tests need (Debian's Orocos KDL for the kinematics
-# comparison, PyPI's mcap reader for the log checks), then runs the Rust tests and the
-# independent Python checks. CI (.ci/run) runs exactly this.
+# The whole test suite: installs what the tests need and nothing else (Debian's Orocos KDL
+# Python binding for the kinematics comparison, PyPI's mcap reader for the log checks), then
+# runs the Rust tests and the independent Python checks. CI (.ci/run) runs exactly this.
+# The KDL benchmark (tools/kdl/bench.sh) is not a test: it needs g++, pkg-config and
+# liborocos-kdl-dev, which it names itself.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,7 +13,7 @@ SUDO=""
 # Orocos KDL (python3-pykdl is built for Debian's /usr/bin/python3).
 if ! /usr/bin/python3 -c "import PyKDL, pytest" 2>/dev/null; then
   $SUDO apt-get update -qq
-  $SUDO apt-get install -y -qq python3-pykdl python3-pytest liborocos-kdl-dev g++ pkg-config >/dev/null
+  $SUDO apt-get install -y -qq python3-pykdl python3-pytest >/dev/null
 fi
 # The independent MCAP reader (for the python3 on PATH).
 python3 -m pip install -q --disable-pip-version-check mcap jsonschema pytest

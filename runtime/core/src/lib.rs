@@ -13,6 +13,10 @@
 //! - the **recording hook** ([`record`]) through which a logger (the `rexy-log` crate) receives
 //!   every tick's signals without ever blocking a task.
 //!
+//! Hand-offs use a wait-free triple buffer (`triple_buffer`) rather than the design card's
+//! crossbeam-channel: a hand-off carries the latest value, and both sides must never wait
+//! (DEVELOPERS.md gives the full reasoning).
+//!
 //! Blocks live in other crates (`rexy-std`, `rexy-robot`, plugins); MCAP encoding lives in
 //! `rexy-log`; the command line lives in the `rexy` binary.
 

@@ -464,11 +464,30 @@ fn plot(
     Ok(ExitCode::SUCCESS)
 }
 
+/// The font of every plot's text, shipped with the code (DejaVu Sans, its licence beside
+/// it in `assets/fonts`): plots need no system font library and look the same everywhere.
+static PLOT_FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+
+/// Registers [`PLOT_FONT`] under the family names plotters asks for (once per process).
+fn register_plot_font() -> Result<(), String> {
+    static REGISTERED: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            for family in ["monospace", "sans-serif", "serif"] {
+                plotters::style::register_font(family, plotters::style::FontStyle::Normal, PLOT_FONT)
+                    .map_err(|_| "the embedded plot font is not a valid font file".to_string())?;
+            }
+            Ok(())
+        })
+        .clone()
+}
+
 fn draw<DB: plotters::prelude::DrawingBackend>(backend: DB, series: &[Series], title: &str) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
     use plotters::prelude::*;
+    register_plot_font()?;
     let root = backend.into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let pts = series.iter().flat_map(|s| s.1.iter()).filter(|p| p.1.is_finite());
@@ -521,7 +540,6 @@ where
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
-        // DejaVu Sans loses glyphs with a negative left bearing (j, J) in the bitmap backend.
         .label_font(("monospace", 13))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)

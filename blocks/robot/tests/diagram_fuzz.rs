@@ -123,7 +123,7 @@ proptest! {
         match load_str(&path, &text, &r, &Files { mutated }) {
             Ok(plan) => {
                 let opts = RunOptions { duration_ns: Some(20_000_000), ..RunOptions::default() };
-                let stats = run_sim(plan, &opts, None);
+                let stats = run_sim(plan, &opts, Vec::new());
                 if let Ok(stats) = stats {
                     prop_assert!(stats.faults.is_empty(), "a block panicked: {:?}", stats.faults);
                 }

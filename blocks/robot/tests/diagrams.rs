@@ -6,8 +6,7 @@ mod common;
 use rexy_robot::userframe::laser_spot;
 use rexy_runtime::diagram::load_file;
 use rexy_runtime::exec::{RunOptions, run_sim};
-use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
-use rexy_runtime::stats::RunStats;
+use rexy_runtime::record::{RecordError, RunLayout, RunRecorder, TaskLayout, TaskRecorder, TickInfo};
 use rexy_runtime::{Registry, Value};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -25,17 +24,17 @@ struct ProbeTask {
 }
 
 impl RunRecorder for Probe {
-    fn task_recorder(&mut self, layout: &TaskLayout) -> Box<dyn TaskRecorder> {
-        let outputs = layout
-            .blocks
-            .iter()
-            .find(|b| b.name == self.block)
-            .map(|b| b.outputs.iter().enumerate().map(|(i, (n, _))| (*n, b.first_signal + i)).collect())
-            .unwrap_or_default();
-        Box::new(ProbeTask { outputs, trace: self.trace.clone() })
-    }
-    fn finish(&mut self, _stats: &RunStats) -> Result<(), String> {
-        Ok(())
+    fn start(&mut self, run: &RunLayout) -> Result<Vec<Box<dyn TaskRecorder>>, RecordError> {
+        let task_recorder = |layout: &TaskLayout| -> Box<dyn TaskRecorder> {
+            let outputs = layout
+                .blocks
+                .iter()
+                .find(|b| b.name == self.block)
+                .map(|b| b.outputs.iter().enumerate().map(|(i, (n, _))| (*n, b.first_signal + i)).collect())
+                .unwrap_or_default();
+            Box::new(ProbeTask { outputs, trace: self.trace.clone() })
+        };
+        Ok(run.tasks.iter().map(task_recorder).collect())
     }
 }
 
@@ -56,7 +55,7 @@ fn run(diagram: &str, block: &'static str, seconds: u64) -> Vec<(u64, Vec<(&'sta
     let plan = load_file(&path, &r).unwrap_or_else(|e| panic!("{e}"));
     let trace: Trace = Arc::default();
     let opts = RunOptions { duration_ns: Some(seconds * 1_000_000_000), ..RunOptions::default() };
-    run_sim(plan, &opts, Some(Box::new(Probe { block, trace: trace.clone() }))).unwrap();
+    run_sim(plan, &opts, vec![Box::new(Probe { block, trace: trace.clone() })]).unwrap();
     Arc::try_unwrap(trace).unwrap().into_inner().unwrap()
 }
 

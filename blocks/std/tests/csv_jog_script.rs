@@ -8,8 +8,7 @@
 
 use rexy_runtime::diagram::load_file;
 use rexy_runtime::exec::{RunOptions, run_sim};
-use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
-use rexy_runtime::stats::RunStats;
+use rexy_runtime::record::{RecordError, RunLayout, RunRecorder, TaskLayout, TaskRecorder, TickInfo};
 use rexy_runtime::{Registry, Value};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -30,16 +29,15 @@ struct ProbeTask {
 }
 
 impl RunRecorder for Probe {
-    fn task_recorder(&mut self, layout: &TaskLayout) -> Box<dyn TaskRecorder> {
-        let slot = layout
-            .blocks
-            .iter()
-            .find(|b| b.name == self.block)
-            .and_then(|b| b.outputs.iter().position(|(name, _)| *name == self.port).map(|i| b.first_signal + i));
-        Box::new(ProbeTask { slot, trace: self.trace.clone() })
-    }
-    fn finish(&mut self, _stats: &RunStats) -> Result<(), String> {
-        Ok(())
+    fn start(&mut self, run: &RunLayout) -> Result<Vec<Box<dyn TaskRecorder>>, RecordError> {
+        let task_recorder = |layout: &TaskLayout| -> Box<dyn TaskRecorder> {
+            let slot =
+                layout.blocks.iter().find(|b| b.name == self.block).and_then(|b| {
+                    b.outputs.iter().position(|(name, _)| *name == self.port).map(|i| b.first_signal + i)
+                });
+            Box::new(ProbeTask { slot, trace: self.trace.clone() })
+        };
+        Ok(run.tasks.iter().map(task_recorder).collect())
     }
 }
 
@@ -121,7 +119,7 @@ fn jog_script_integrates_to_the_analytic_trajectory() {
     let trace: Trace = Arc::default();
     let probe = Probe { block: "INTEGV_pos", port: "y", trace: trace.clone() };
     let opts = RunOptions { duration_ns: Some(6_000_000_000), ..RunOptions::default() };
-    run_sim(plan, &opts, Some(Box::new(probe))).unwrap();
+    run_sim(plan, &opts, vec![Box::new(probe)]).unwrap();
 
     let trace = trace.lock().unwrap();
     assert_eq!(trace.len(), 600);

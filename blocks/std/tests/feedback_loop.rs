@@ -6,8 +6,7 @@
 use rexy_runtime::block::DiskFiles;
 use rexy_runtime::diagram::load_str;
 use rexy_runtime::exec::{RunOptions, run_sim};
-use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
-use rexy_runtime::stats::RunStats;
+use rexy_runtime::record::{RecordError, RunLayout, RunRecorder, TaskLayout, TaskRecorder, TickInfo};
 use rexy_runtime::{Registry, Value};
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -60,12 +59,12 @@ struct Probe(Trace);
 struct ProbeTask(Option<usize>, Trace);
 
 impl RunRecorder for Probe {
-    fn task_recorder(&mut self, layout: &TaskLayout) -> Box<dyn TaskRecorder> {
-        let slot = layout.blocks.iter().find(|b| b.name == "INTEG_x").map(|b| b.first_signal);
-        Box::new(ProbeTask(slot, self.0.clone()))
-    }
-    fn finish(&mut self, _: &RunStats) -> Result<(), String> {
-        Ok(())
+    fn start(&mut self, run: &RunLayout) -> Result<Vec<Box<dyn TaskRecorder>>, RecordError> {
+        let task_recorder = |layout: &TaskLayout| -> Box<dyn TaskRecorder> {
+            let slot = layout.blocks.iter().find(|b| b.name == "INTEG_x").map(|b| b.first_signal);
+            Box::new(ProbeTask(slot, self.0.clone()))
+        };
+        Ok(run.tasks.iter().map(task_recorder).collect())
     }
 }
 
@@ -91,7 +90,7 @@ fn lpbrk_closes_a_loop_with_the_expected_dynamics() {
     assert!(pos("LPBRK_x") < pos("SUB_e") && pos("SUB_e") < pos("INTEG_x"), "{order:?}");
     let trace: Trace = Arc::default();
     let opts = RunOptions { duration_ns: Some(3_000_000_000), ..RunOptions::default() };
-    run_sim(plan, &opts, Some(Box::new(Probe(trace.clone())))).unwrap();
+    run_sim(plan, &opts, vec![Box::new(Probe(trace.clone()))]).unwrap();
 
     // The recurrence, by hand: e_k = 1 - x_{k-1} (LPBRK gives x_{k-1}, 0 at first);
     // x_0 = y0 = 0; x_k = x_{k-1} + Ts/2 (e_k + e_{k-1}).

@@ -1,32 +1,87 @@
-//! The recording hook: how a logger receives every tick's signals.
+//! The recording hook: how loggers and live views receive every tick's signals.
 //!
-//! The executive knows nothing about file formats. Before a run it asks a [`RunRecorder`] for
-//! one [`TaskRecorder`] per task, handing it the task's [`TaskLayout`]; after every tick the
-//! task's thread calls [`TaskRecorder::record`] with the whole signal table. That call is on
-//! the real-time path: an implementation copies the values into pre-allocated storage and
-//! hands them to its own thread through a lock-free queue, never blocking.
+//! The executive knows nothing about file formats or networks. Before the first tick it
+//! describes the run once, as a [`RunLayout`] (the diagram and the files it loaded, the clock,
+//! every task and, in execution order, every block with its outputs' slots), and hands it to
+//! each [`RunRecorder`] of the run (an MCAP log, a live view, ...). Each answers with one
+//! [`TaskRecorder`] per task. After every tick the task's thread calls every task recorder of
+//! its task in turn with the whole signal table. That call is on the real-time path: an
+//! implementation copies the values into pre-allocated storage and hands them to its own
+//! thread through a lock-free queue, never blocking. After every task has stopped, the
+//! executive calls [`RunRecorder::finish`] on each recorder.
 
+use crate::block::{BlockSpec, LoadedFile};
+use crate::scene::SceneFn;
 use crate::signal::{SignalType, Value};
 use crate::stats::RunStats;
+use std::path::PathBuf;
+
+/// A recorder's failure, with its cause (the executive reports it as
+/// [`ExecError::Recorder`](crate::exec::ExecError::Recorder)).
+pub type RecordError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// Which clock a run follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunMode {
+    /// Simulated time: as fast as the machine allows, deterministic.
+    Sim,
+    /// Real time: one thread per task on the wall clock's grid.
+    Realtime,
+}
+
+impl RunMode {
+    /// `"sim"` or `"realtime"`, as in the `--stats-json` report and the log's `rexy.run` record.
+    pub fn name(self) -> &'static str {
+        match self {
+            RunMode::Sim => "sim",
+            RunMode::Realtime => "realtime",
+        }
+    }
+}
+
+/// The whole run as a recorder sees it, built once by the executive before the first tick.
+#[derive(Debug, Clone)]
+pub struct RunLayout {
+    /// The diagram file.
+    pub diagram_path: PathBuf,
+    /// Its TOML text.
+    pub diagram_toml: String,
+    /// The executive's base tick.
+    pub tick_ns: u64,
+    /// Every file a block loaded, in load order.
+    pub files: Vec<LoadedFile>,
+    pub mode: RunMode,
+    /// The wall-clock instant (ns since the Unix epoch) of nominal time 0. In simulated time
+    /// the instant the run started: a recorder that must be deterministic ignores it.
+    pub start_wall_ns: u64,
+    /// Every task, in declaration order.
+    pub tasks: Vec<TaskLayout>,
+}
+
+/// A task as a recorder sees it.
+#[derive(Debug, Clone)]
+pub struct TaskLayout {
+    pub name: String,
+    pub period_ns: u64,
+    /// SCHED_FIFO priority requested (1..=99).
+    pub priority: u8,
+    /// Blocks in execution order.
+    pub blocks: Vec<BlockLayout>,
+}
 
 /// One block's outputs within its task's signal table.
 #[derive(Debug, Clone)]
 pub struct BlockLayout {
     pub name: String,
     pub type_name: &'static str,
-    /// Output ports in declaration order; their values are
+    /// Its type's spec (port docs and units, summary).
+    pub spec: &'static BlockSpec,
+    /// Output ports in declaration order with their resolved types; their values are
     /// `signals[first_signal .. first_signal + outputs.len()]`.
     pub outputs: Vec<(&'static str, SignalType)>,
     pub first_signal: usize,
-}
-
-/// A task as a recorder sees it.
-#[derive(Debug, Clone)]
-pub struct TaskLayout {
-    pub task: String,
-    pub period_ns: u64,
-    /// Blocks in execution order.
-    pub blocks: Vec<BlockLayout>,
+    /// What the block adds to the 3-D scene, if anything (called off the task's thread).
+    pub scene: Option<SceneFn>,
 }
 
 /// Timing of one executed tick.
@@ -53,7 +108,11 @@ pub trait TaskRecorder: Send {
 
 /// Receives a whole run.
 pub trait RunRecorder: Send {
-    fn task_recorder(&mut self, layout: &TaskLayout) -> Box<dyn TaskRecorder>;
-    /// After every task has stopped; `stats` is the run's timing report.
-    fn finish(&mut self, stats: &RunStats) -> Result<(), String>;
+    /// Once, before the first tick: one task recorder per task of `run`, in the same order.
+    fn start(&mut self, run: &RunLayout) -> Result<Vec<Box<dyn TaskRecorder>>, RecordError>;
+    /// After every task has stopped (and its task recorders are dropped); `stats` is the run's
+    /// timing report.
+    fn finish(&mut self, _stats: &RunStats) -> Result<(), RecordError> {
+        Ok(())
+    }
 }

@@ -3,11 +3,14 @@
 
 mod common;
 
+use rexy_runtime::Value;
 use rexy_runtime::block::DiskFiles;
 use rexy_runtime::diagram::load_str;
 use rexy_runtime::exec::task::TaskRunner;
+use rexy_runtime::record::{TaskRecorder, TickInfo};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
@@ -29,6 +32,14 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
+
+/// A task recorder that counts the ticks it is shown.
+struct Count(Arc<AtomicUsize>);
+impl TaskRecorder for Count {
+    fn record(&mut self, _: &TickInfo, _: &[Value]) {
+        self.0.fetch_add(1, Ordering::Relaxed);
+    }
+}
 
 #[test]
 fn ticks_allocate_nothing() {
@@ -54,7 +65,17 @@ fn ticks_allocate_nothing() {
         Ok(p) => p,
         Err(e) => panic!("{e}"),
     };
-    let mut runners: Vec<TaskRunner> = plan.tasks.into_iter().map(|t| TaskRunner::new(t, None)).collect();
+    // Two recorders per task, called in turn: the fan-out itself allocates nothing either.
+    let seen = [Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0))];
+    let mut runners: Vec<TaskRunner> = plan
+        .tasks
+        .into_iter()
+        .map(|t| {
+            let recorders: Vec<Box<dyn TaskRecorder>> =
+                seen.iter().map(|n| Box::new(Count(n.clone())) as Box<dyn TaskRecorder>).collect();
+            TaskRunner::new(t, recorders)
+        })
+        .collect();
     for r in &mut runners {
         r.reset();
     }
@@ -75,6 +96,10 @@ fn ticks_allocate_nothing() {
     }
     let after = ALLOCS.load(Ordering::SeqCst);
     assert_eq!(after - before, 0, "allocations during 5000 ticks");
+    // Every recorder saw every tick of both tasks (5000 fast + 500 slow).
+    for n in &seen {
+        assert_eq!(n.load(Ordering::Relaxed), 5000 + 500);
+    }
     // The hand-off really carried values: the slow task's gain saw the fast count.
     let slow = &runners[1];
     let g = slow.plan.blocks.iter().find(|b| b.name == "g").unwrap();

@@ -1,6 +1,6 @@
 //! The executive: simulated time (grid, order at equal instants, hand-off semantics,
-//! determinism), real time (grid without drift, overruns skipped and counted, stop), and fault
-//! containment.
+//! determinism), real time (grid without drift, overruns skipped and counted, stop), fault
+//! containment, and several recorders for one run.
 
 mod common;
 
@@ -32,7 +32,7 @@ const TWO_TASKS: &str = "[executive]\ntick = 0.001\n\
 fn sim(text: &str, seconds: f64) -> (rexy_runtime::stats::RunStats, common::Trace) {
     let (rec, trace, fin) = common::mem_recorder();
     let opts = RunOptions { duration_ns: Some((seconds * 1e9) as u64), ..Default::default() };
-    let stats = run_sim(load(text), &opts, Some(rec)).unwrap();
+    let stats = run_sim(load(text), &opts, vec![rec]).unwrap();
     assert_eq!(fin.lock().unwrap().as_ref().map(|s| &s.tasks), Some(&stats.tasks), "finish() got the run's statistics");
     (stats, trace)
 }
@@ -137,7 +137,7 @@ fn realtime_keeps_the_grid_and_runs_exit() {
         Err(e) => panic!("{e}"),
     };
     let opts = RunOptions { duration_ns: Some(300_000_000), realtime: false, ..Default::default() };
-    let stats = run_realtime(plan, &opts, None).unwrap();
+    let stats = run_realtime(plan, &opts, Vec::new()).unwrap();
     let fast = &stats.tasks[0];
     // Every grid point below the duration is either executed or counted as an overrun.
     assert_eq!(fast.ticks + fast.overruns, 300);
@@ -153,7 +153,7 @@ fn realtime_overruns_are_skipped_not_burst() {
         [[task.block]]\nname = \"s\"\ntype = \"TSLEEP\"\nparams = { ms = 3, every = 10 }\n";
     let (rec, trace, _) = common::mem_recorder();
     let opts = RunOptions { duration_ns: Some(200_000_000), realtime: false, ..Default::default() };
-    let stats = run_realtime(load(text), &opts, Some(rec)).unwrap();
+    let stats = run_realtime(load(text), &opts, vec![rec]).unwrap();
     let t = &stats.tasks[0];
     assert!(t.overruns >= 20, "each long tick skips at least one grid point: {t:?}");
     assert_eq!(t.ticks + t.overruns, 200, "{t:?}");
@@ -172,7 +172,75 @@ fn a_stop_request_ends_the_run_cleanly() {
         s2.store(true, Ordering::SeqCst);
     });
     let opts = RunOptions { duration_ns: None, stop: Some(stop), ..Default::default() };
-    let stats = run_realtime(load(TWO_TASKS), &opts, None).unwrap();
+    let stats = run_realtime(load(TWO_TASKS), &opts, Vec::new()).unwrap();
     t.join().unwrap();
     assert!(stats.tasks[0].ticks > 50 && stats.tasks[0].ticks < 2000, "{:?}", stats.tasks[0]);
+}
+
+/// A recorder that reports the layout it was given and fails or misbehaves on request.
+struct Odd {
+    tasks: usize,
+    fail_finish: bool,
+    seen: Arc<std::sync::Mutex<Vec<String>>>,
+}
+impl rexy_runtime::record::RunRecorder for Odd {
+    fn start(
+        &mut self,
+        run: &rexy_runtime::record::RunLayout,
+    ) -> Result<Vec<Box<dyn rexy_runtime::record::TaskRecorder>>, rexy_runtime::record::RecordError> {
+        let mut seen = self.seen.lock().unwrap();
+        seen.push(format!("{:?} {} {}", run.mode, run.diagram_path.display(), run.tick_ns));
+        for t in &run.tasks {
+            let blocks: Vec<String> =
+                t.blocks.iter().map(|b| format!("{}:{}@{}", b.name, b.type_name, b.first_signal)).collect();
+            seen.push(format!("{} {} {} {}", t.name, t.period_ns, t.priority, blocks.join(",")));
+        }
+        let (rec, _, _) = common::mem_recorder();
+        let mut rec: Box<dyn rexy_runtime::record::RunRecorder> = rec;
+        let mut trs = rec.start(run)?;
+        trs.truncate(self.tasks);
+        Ok(trs)
+    }
+    fn finish(&mut self, _: &rexy_runtime::stats::RunStats) -> Result<(), rexy_runtime::record::RecordError> {
+        if self.fail_finish { Err(std::io::Error::other("disk full").into()) } else { Ok(()) }
+    }
+}
+
+#[test]
+fn every_recorder_gets_the_same_layout_and_every_tick() {
+    let (a, trace_a, fin_a) = common::mem_recorder();
+    let (b, trace_b, fin_b) = common::mem_recorder();
+    let seen = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let odd = Box::new(Odd { tasks: 2, fail_finish: false, seen: seen.clone() });
+    let opts = RunOptions { duration_ns: Some(500_000_000), ..Default::default() };
+    let stats = run_sim(load(TWO_TASKS), &opts, vec![a, odd, b]).unwrap();
+    let (ta, tb) = (trace_a.lock().unwrap(), trace_b.lock().unwrap());
+    assert_eq!(ta.len(), 500 + 50);
+    assert_eq!(*ta, *tb, "both recorders saw the same ticks with the same signals");
+    assert_eq!(fin_a.lock().unwrap().as_ref().map(|s| &s.tasks), Some(&stats.tasks));
+    assert_eq!(*fin_a.lock().unwrap(), *fin_b.lock().unwrap(), "both finished with the same statistics");
+    // The layout: the clock, the tasks with period and priority, the blocks in execution order
+    // with their first signal slot.
+    let seen = seen.lock().unwrap();
+    assert_eq!(seen[0], "Sim test.toml 1000000");
+    assert!(seen[1].starts_with("fast 1000000 ") && seen[1].contains("count:TCOUNT@0"), "{}", seen[1]);
+    assert!(seen[2].starts_with("slow 10000000 ") && seen[2].contains("g:TGAIN@"), "{}", seen[2]);
+}
+
+#[test]
+fn a_failing_recorder_keeps_its_cause_and_the_others_finish() {
+    let (a, _, fin_a) = common::mem_recorder();
+    let seen = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let bad = Box::new(Odd { tasks: 2, fail_finish: true, seen: seen.clone() });
+    let opts = RunOptions { duration_ns: Some(100_000_000), ..Default::default() };
+    let e = run_sim(load(TWO_TASKS), &opts, vec![bad, a]).unwrap_err();
+    assert!(matches!(e, rexy_runtime::exec::ExecError::Recorder(_)), "{e}");
+    let source = std::error::Error::source(&e).expect("the recorder's error is the source");
+    assert_eq!(source.to_string(), "disk full");
+    assert!(fin_a.lock().unwrap().is_some(), "the recorder after the failing one was finished too");
+    // A recorder that answers with too few task recorders is refused before the first tick.
+    let short = Box::new(Odd { tasks: 1, fail_finish: false, seen });
+    let e = run_sim(load(TWO_TASKS), &opts, vec![short]).unwrap_err();
+    let source = std::error::Error::source(&e).unwrap().to_string();
+    assert!(source.contains("1 task recorder(s) for 2 task(s)"), "{source}");
 }

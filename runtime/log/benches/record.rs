@@ -14,18 +14,19 @@ mod common;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rexy_log::{LogOptions, McapRecorder};
-use rexy_runtime::record::RunRecorder;
+use rexy_runtime::record::{RunMode, RunRecorder};
 use rexy_runtime::stats::RunStats;
 use std::time::{Duration, Instant};
 
 fn record(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
-    let plan = common::plan(&[("fast", 1_000_000, 20)], false);
+    let layout = common::layout(&[("fast", 1_000_000, 20)], false, RunMode::Realtime);
     // 60 s of buffer: the measured batches never find the pool empty.
-    let opts = LogOptions { buffer_s: 60.0, ..LogOptions::realtime() };
-    let mut rec = McapRecorder::create_with(&dir.path().join("bench.mcap"), &plan, &opts).unwrap();
-    let mut tr = rec.task_recorder(&plan.layouts()[0]);
-    let mut signals = plan.tasks[0].signals.clone();
+    let opts = LogOptions { buffer_s: 60.0, ..LogOptions::default() };
+    let mut rec = McapRecorder::create(&dir.path().join("bench.mcap"), &opts).unwrap();
+    let mut trs = rec.start(&layout).unwrap();
+    let tr = &mut trs[0];
+    let mut signals = common::signals(&layout.tasks[0]);
     common::fill(&mut signals, 1);
     let mut k = 0u64;
     c.bench_function("record/20_blocks", |b| {
@@ -49,7 +50,7 @@ fn record(c: &mut Criterion) {
             total
         })
     });
-    drop(tr);
+    drop(trs);
     let dropped: u64 = rec.dropped().values().sum();
     assert_eq!(dropped, 0, "the pool ran empty during the measurement");
     rec.finish(&RunStats::default()).unwrap();
@@ -57,20 +58,20 @@ fn record(c: &mut Criterion) {
 
 fn logger(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
-    let plan = common::plan(&[("fast", 1_000_000, 20)], false);
-    let mut signals = plan.tasks[0].signals.clone();
+    let layout = common::layout(&[("fast", 1_000_000, 20)], false, RunMode::Sim);
+    let mut signals = common::signals(&layout.tasks[0]);
     let mut g = c.benchmark_group("logger");
     g.sample_size(10);
     g.bench_function("20_blocks_tick", |b| {
         b.iter_custom(|iters| {
             let t0 = Instant::now();
-            let mut rec = McapRecorder::create_with(&dir.path().join("l.mcap"), &plan, &LogOptions::sim()).unwrap();
-            let mut tr = rec.task_recorder(&plan.layouts()[0]);
+            let mut rec = McapRecorder::create(&dir.path().join("l.mcap"), &LogOptions::default()).unwrap();
+            let mut trs = rec.start(&layout).unwrap();
             for k in 0..iters {
                 common::fill(&mut signals, k);
-                tr.record(&common::tick(k, 1_000_000), &signals);
+                trs[0].record(&common::tick(k, 1_000_000), &signals);
             }
-            drop(tr);
+            drop(trs);
             rec.finish(&RunStats::default()).unwrap();
             t0.elapsed()
         })

@@ -8,17 +8,18 @@
 mod common;
 
 use rexy_log::{LogOptions, McapRecorder};
-use rexy_runtime::record::RunRecorder;
+use rexy_runtime::record::{RunMode, RunRecorder};
 use rexy_runtime::stats::RunStats;
 use std::path::PathBuf;
 
 fn main() {
     let dir = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| ".".into()));
-    for (name, opts) in [("synthetic_sim.mcap", LogOptions::sim()), ("synthetic_rt.mcap", LogOptions::realtime())] {
-        let plan = common::plan(&[("fast", 1_000_000, 3), ("slow", 10_000_000, 1)], true);
-        let mut rec = McapRecorder::create_with(&dir.join(name), &plan, &opts).expect("create");
-        let mut trs: Vec<_> = plan.layouts().iter().map(|l| rec.task_recorder(l)).collect();
-        let mut signals: Vec<_> = plan.tasks.iter().map(|t| t.signals.clone()).collect();
+    for (name, mode) in [("synthetic_sim.mcap", RunMode::Sim), ("synthetic_rt.mcap", RunMode::Realtime)] {
+        let mut layout = common::layout(&[("fast", 1_000_000, 3), ("slow", 10_000_000, 1)], true, mode);
+        layout.start_wall_ns = rexy_runtime::exec::clock::wall_ns();
+        let mut rec = McapRecorder::create(&dir.join(name), &LogOptions::default()).expect("create");
+        let mut trs = rec.start(&layout).expect("start");
+        let mut signals: Vec<_> = layout.tasks.iter().map(common::signals).collect();
         for k in 0..3000 {
             common::fill(&mut signals[0], k);
             trs[0].record(&common::tick(k, 1_000_000), &signals[0]);
@@ -26,18 +27,14 @@ fn main() {
                 common::fill(&mut signals[1], k / 10);
                 trs[1].record(&common::tick(k / 10, 10_000_000), &signals[1]);
             }
-            if !opts.sim && k % 10 == 0 {
+            if mode == RunMode::Realtime && k % 10 == 0 {
                 // Real time: give the logger a chance, as a 1 kHz task would.
                 std::thread::sleep(std::time::Duration::from_millis(10));
             }
         }
         trs[0].event(1_000_000, "synthetic event");
         drop(trs);
-        let stats = RunStats {
-            mode: if opts.sim { "sim" } else { "realtime" }.into(),
-            nominal_ns: 3_000_000_000,
-            ..Default::default()
-        };
+        let stats = RunStats { mode: mode.name().into(), nominal_ns: 3_000_000_000, ..Default::default() };
         rec.finish(&stats).expect("finish");
     }
     println!("{{\"fast\": 3000, \"slow\": 300}}");

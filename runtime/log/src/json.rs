@@ -76,6 +76,47 @@ pub fn push_time(buf: &mut Vec<u8>, t_ns: u64) {
     buf.push(b'}');
 }
 
+/// Appends a value of type `ty` from its raw bits (as a recorder's sample holds them: reals
+/// as `f64::to_bits`, integers as two's complement, booleans 0/1, matrices column-major):
+/// vectors as arrays, matrices as arrays of rows.
+pub fn push_bits(buf: &mut Vec<u8>, ty: SignalType, data: &[u64]) {
+    let real = |i: usize| data.get(i).map(|b| f64::from_bits(*b)).unwrap_or(f64::NAN);
+    match ty {
+        SignalType::Bool => {
+            buf.extend_from_slice(if data.first().copied().unwrap_or(0) != 0 { b"true" } else { b"false" })
+        }
+        SignalType::Int => push_i64(buf, data.first().copied().unwrap_or(0) as i64),
+        SignalType::Real => push_f64(buf, real(0)),
+        SignalType::Vector(n) => {
+            buf.push(b'[');
+            for i in 0..n {
+                if i > 0 {
+                    buf.push(b',');
+                }
+                push_f64(buf, real(i));
+            }
+            buf.push(b']');
+        }
+        SignalType::Matrix(r, c) => {
+            buf.push(b'[');
+            for i in 0..r {
+                if i > 0 {
+                    buf.push(b',');
+                }
+                buf.push(b'[');
+                for j in 0..c {
+                    if j > 0 {
+                        buf.push(b',');
+                    }
+                    push_f64(buf, real(j * r + i));
+                }
+                buf.push(b']');
+            }
+            buf.push(b']');
+        }
+    }
+}
+
 /// One output port as a schema sees it.
 pub struct PortSchema<'a> {
     pub name: &'a str,

@@ -8,14 +8,19 @@
 //! Blocks with a scene extension add Foxglove `FrameTransform` and `SceneUpdate` messages.
 //!
 //! - [`recorder`]: [`McapRecorder`], the executive's [`rexy_runtime::record::RunRecorder`]:
-//!   tasks copy their ticks into pre-allocated samples passed over a lock-free queue; a logger
-//!   thread encodes and writes.
+//!   it learns the run's layout once from the executive; tasks copy their ticks into
+//!   pre-allocated samples passed over a lock-free queue; a logger thread encodes and writes.
+//!   The task side ([`recorder::task`]), the topics, schemas and messages
+//!   ([`recorder::messages`]) and the scene ([`recorder::scene`]) serve any other sink too (a
+//!   live view sends the same messages).
 //! - [`reader`]: [`LogFile`], reading a finished or unfinished log (channels, messages,
 //!   metadata, recorded files) for `rexy replay`.
-//! - [`replay`]: re-running the diagram stored in a log and comparing the two logs.
+//! - [`replay`]: what re-running a log needs from logs: `--set` changes to the stored diagram,
+//!   a log's duration, and the bit-for-bit comparison of two logs.
 //! - [`json`], [`foxglove`]: the encoders.
 //!
-//! This crate knows nothing of particular blocks and nothing of the command line.
+//! This crate knows nothing of particular blocks, does not load or run diagrams (the
+//! executive hands the recorder everything it records), and knows nothing of the command line.
 
 pub mod error;
 pub mod foxglove;

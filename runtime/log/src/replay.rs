@@ -1,8 +1,10 @@
-//! Re-running a log: the diagram stored in a log is loaded again (its TOML, optionally with
-//! parameters changed through `toml_edit`, and the files recorded in the log), run in simulated
-//! time for the same nominal duration to a new log, and the two logs are compared signal by
+//! What re-running a log needs from the logs themselves: parameter changes applied to the
+//! diagram's TOML stored in a log (`--set`, through `toml_edit`, keeping everything else as
+//! written), the nominal duration a log covers, and the comparison of two logs signal by
 //! signal, bit for bit, reporting the first difference (topic, field, time). Every topic is
 //! compared (block outputs, Foxglove scene messages, events) except the timing channels.
+//! Running the diagram again is the command line's job (`rexy::session`): this crate reads and
+//! writes logs, it does not run diagrams.
 //!
 //! Values are compared as they are logged: reals by their shortest round-trip decimal (so equal
 //! text means equal bits); non-finite values are logged as `null` or left out, so NaN and
@@ -10,24 +12,17 @@
 
 use crate::error::LogError;
 use crate::reader::LogFile;
-use crate::recorder::{LogOptions, McapRecorder};
-use rexy_runtime::Registry;
-use rexy_runtime::diagram::load_str;
-use rexy_runtime::exec::{RunOptions, run_sim};
 use serde_json::Value as J;
 use std::collections::BTreeMap;
 use std::hash::{DefaultHasher, Hash, Hasher};
-use std::path::Path;
 
-/// Bad user input (a `--set` that names nothing, a value the diagram rejects): exit code 2.
+/// Bad user input (a `--set` that names nothing, a diagram the log does not hold): exit code 2.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
     #[error("{0}")]
     Invalid(String),
     #[error(transparent)]
     Log(#[from] LogError),
-    #[error("{0}")]
-    Failed(String),
 }
 
 /// One `--set TASK.BLOCK.PARAM=VALUE`: `value` is TOML (`1.5`, `true`, `[1, 2]`, `"text"`);
@@ -131,16 +126,6 @@ impl std::fmt::Display for Difference {
             self.rerun
         )
     }
-}
-
-/// What a re-run found.
-#[derive(Debug, Clone)]
-pub struct RerunReport {
-    pub duration_ns: u64,
-    /// Messages compared (in the original log).
-    pub messages: u64,
-    pub topics: usize,
-    pub difference: Option<Difference>,
 }
 
 /// Per topic: (nominal time, hash of the message bytes), in file order.
@@ -278,28 +263,6 @@ pub fn log_duration(log: &LogFile) -> Result<u64, LogError> {
         Ok(())
     })?;
     Ok(last.map_or(0, |l| l + 1))
-}
-
-/// Re-runs the diagram stored in `log` (with `sets` applied) in simulated time for the log's
-/// duration, writing the new log to `out`, and compares the two.
-pub fn rerun(log: &LogFile, registry: &Registry, sets: &[ParamSet], out: &Path) -> Result<RerunReport, ReplayError> {
-    let (path, toml) = log.diagram()?;
-    let text = apply_sets(&toml, sets)?;
-    let files = log.recorded_files();
-    let plan = load_str(&path, &text, registry, &files).map_err(|e| {
-        ReplayError::Invalid(format!("the diagram stored in {} does not load: {e}", log.path.display()))
-    })?;
-    let duration_ns = log_duration(log)?;
-    if duration_ns == 0 {
-        return Err(ReplayError::Invalid(format!("{}: the log holds no messages to compare", log.path.display())));
-    }
-    let recorder = McapRecorder::create_with(out, &plan, &LogOptions::sim())?;
-    let opts = RunOptions { duration_ns: Some(duration_ns), ..Default::default() };
-    run_sim(plan, &opts, Some(Box::new(recorder)))
-        .map_err(|e| ReplayError::Failed(format!("the re-run failed: {e}")))?;
-    let new = LogFile::open(out)?;
-    let (difference, messages, topics) = compare(log, &new, duration_ns)?;
-    Ok(RerunReport { duration_ns, messages, topics, difference })
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 mod common;
 
 use rexy_log::{LogOptions, McapRecorder};
-use rexy_runtime::record::RunRecorder;
+use rexy_runtime::record::{RunMode, RunRecorder};
 use rexy_runtime::stats::RunStats;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -52,12 +52,13 @@ fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
     (r, EVENTS.with(|e| e.get()))
 }
 
-fn check(opts: LogOptions) {
+fn check(mode: RunMode) {
     let dir = tempfile::tempdir().unwrap();
-    let plan = common::plan(&[("fast", 1_000_000, 20)], true);
-    let mut rec = McapRecorder::create_with(&dir.path().join("a.mcap"), &plan, &opts).unwrap();
-    let mut tr = rec.task_recorder(&plan.layouts()[0]);
-    let mut signals = plan.tasks[0].signals.clone();
+    let layout = common::layout(&[("fast", 1_000_000, 20)], true, mode);
+    let mut rec = McapRecorder::create(&dir.path().join("a.mcap"), &LogOptions::default()).unwrap();
+    let mut trs = rec.start(&layout).unwrap();
+    let tr = &mut trs[0];
+    let mut signals = common::signals(&layout.tasks[0]);
     let mut total = 0;
     for k in 0..3000u64 {
         common::fill(&mut signals, k);
@@ -69,7 +70,7 @@ fn check(opts: LogOptions) {
         }
     }
     assert_eq!(total, 0, "record() allocated or freed {total} times");
-    drop(tr);
+    drop(trs);
     // At this push rate (far above 1 kHz) the real-time logger may fall behind: the drop path
     // was then measured too, and the drops are reported by `finish`.
     let _ = rec.finish(&RunStats::default());
@@ -77,12 +78,12 @@ fn check(opts: LogOptions) {
 
 #[test]
 fn record_allocates_nothing_in_real_time() {
-    check(LogOptions::realtime());
+    check(RunMode::Realtime);
 }
 
 #[test]
 fn record_allocates_nothing_in_simulated_time() {
-    check(LogOptions::sim());
+    check(RunMode::Sim);
 }
 
 #[test]

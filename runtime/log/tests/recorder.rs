@@ -3,20 +3,19 @@
 
 mod common;
 
-use rexy_log::{LogFile, LogOptions, McapRecorder};
+use rexy_log::{LogError, LogFile, LogOptions, McapRecorder};
 use rexy_runtime::Value;
-use rexy_runtime::record::RunRecorder;
+use rexy_runtime::record::{RecordError, RunMode, RunRecorder};
 use rexy_runtime::stats::RunStats;
 use serde_json::Value as J;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-fn run(path: &Path, opts: &LogOptions, ticks: u64, with_scene: bool) -> Result<(), String> {
-    let plan = common::plan(&[("fast", 1_000_000, 3), ("slow", 10_000_000, 1)], with_scene);
-    let mut rec = McapRecorder::create_with(path, &plan, opts).unwrap();
-    let layouts = plan.layouts();
-    let mut trs: Vec<_> = layouts.iter().map(|l| rec.task_recorder(l)).collect();
-    let mut signals: Vec<Vec<Value>> = plan.tasks.iter().map(|t| t.signals.clone()).collect();
+fn run(path: &Path, mode: RunMode, ticks: u64, with_scene: bool) -> Result<(), RecordError> {
+    let layout = common::layout(&[("fast", 1_000_000, 3), ("slow", 10_000_000, 1)], with_scene, mode);
+    let mut rec = McapRecorder::create(path, &LogOptions::default()).unwrap();
+    let mut trs = rec.start(&layout).unwrap();
+    let mut signals: Vec<Vec<Value>> = layout.tasks.iter().map(common::signals).collect();
     for k in 0..ticks {
         common::fill(&mut signals[0], k);
         trs[0].record(&common::tick(k, 1_000_000), &signals[0]);
@@ -27,8 +26,7 @@ fn run(path: &Path, opts: &LogOptions, ticks: u64, with_scene: bool) -> Result<(
     }
     trs[0].event(5_000_000, "block `b1` panicked: test");
     drop(trs);
-    let stats =
-        RunStats { mode: if opts.sim { "sim" } else { "realtime" }.into(), wall_ns: 123_456, ..Default::default() };
+    let stats = RunStats { mode: mode.name().into(), wall_ns: 123_456, ..Default::default() };
     rec.finish(&stats)
 }
 
@@ -48,7 +46,7 @@ fn by_topic(log: &LogFile) -> BTreeMap<String, Vec<(u64, J)>> {
 fn sim_log_holds_every_tick_bit_exact() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("a.mcap");
-    run(&path, &LogOptions::sim(), 2000, false).unwrap();
+    run(&path, RunMode::Sim, 2000, false).unwrap();
     let log = LogFile::open(&path).unwrap();
     assert!(log.finished());
     let (channels, stop) = log.channels().unwrap();
@@ -68,7 +66,7 @@ fn sim_log_holds_every_tick_bit_exact() {
 
     // Values read back bit for bit (non-finite as null).
     let msgs = by_topic(&log);
-    let mut expect = common::plan(&[("fast", 1_000_000, 3)], false).tasks.remove(0).signals;
+    let mut expect = common::signals(&common::layout(&[("fast", 1_000_000, 3)], false, RunMode::Sim).tasks[0]);
     for (k, (t, m)) in msgs["/fast/b1"].iter().enumerate() {
         assert_eq!(*t, k as u64 * 1_000_000);
         common::fill(&mut expect, k as u64);
@@ -116,8 +114,8 @@ fn sim_log_holds_every_tick_bit_exact() {
 fn sim_logs_are_byte_identical() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
-    run(&a, &LogOptions::sim(), 3000, true).unwrap();
-    run(&b, &LogOptions::sim(), 3000, true).unwrap();
+    run(&a, RunMode::Sim, 3000, true).unwrap();
+    run(&b, RunMode::Sim, 3000, true).unwrap();
     let (a, b) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
     assert!(a.len() > 10_000);
     assert!(a == b, "two sim runs gave different bytes");
@@ -127,10 +125,9 @@ fn sim_logs_are_byte_identical() {
 fn realtime_log_times_are_wall_clock_and_drops_are_counted() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("rt.mcap");
-    let opts = LogOptions { start_wall_ns: Some(1_700_000_000_000_000_000), ..LogOptions::realtime() };
     // 20 000 ticks pushed as fast as possible: the logger may fall behind; whatever it drops
-    // must be counted.
-    let r = run(&path, &opts, 20_000, false);
+    // must be counted. (The layout starts at the wall-clock instant 1.7e18 ns.)
+    let r = run(&path, RunMode::Realtime, 20_000, false);
     let log = LogFile::open(&path).unwrap();
     assert!(log.finished());
     let (channels, _) = log.channels().unwrap();
@@ -141,7 +138,10 @@ fn realtime_log_times_are_wall_clock_and_drops_are_counted() {
     assert!(fast.first_ns.unwrap() >= 1_700_000_000_000_000_000);
     assert_eq!(stats["wall_ns"], 123_456);
     if dropped > 0 {
-        assert!(r.unwrap_err().contains("dropped"));
+        let all: u64 = stats["dropped"].as_object().unwrap().values().map(|n| n.as_u64().unwrap()).sum();
+        let e = r.unwrap_err();
+        assert!(matches!(e.downcast_ref::<LogError>(), Some(LogError::Dropped { total, .. }) if *total == all), "{e}");
+        assert!(e.to_string().contains("dropped"), "{e}");
     } else {
         r.unwrap();
     }
@@ -151,7 +151,7 @@ fn realtime_log_times_are_wall_clock_and_drops_are_counted() {
 fn scene_extension_writes_foxglove_messages() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("scene.mcap");
-    run(&path, &LogOptions::sim(), 2500, true).unwrap();
+    run(&path, RunMode::Sim, 2500, true).unwrap();
     let log = LogFile::open(&path).unwrap();
     let (channels, _) = log.channels().unwrap();
     // 1 kHz decimated to 50 Hz: 125 scene calls over 2.5 s, one message per frame; at tick
@@ -179,11 +179,12 @@ fn dropped_recorder_still_finishes_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("d.mcap");
     {
-        let plan = common::plan(&[("fast", 1_000_000, 1)], false);
-        let mut rec = McapRecorder::create_with(&path, &plan, &LogOptions::sim()).unwrap();
-        let mut tr = rec.task_recorder(&plan.layouts()[0]);
+        let layout = common::layout(&[("fast", 1_000_000, 1)], false, RunMode::Sim);
+        let mut rec = McapRecorder::create(&path, &LogOptions::default()).unwrap();
+        let mut trs = rec.start(&layout).unwrap();
+        let signals = common::signals(&layout.tasks[0]);
         for k in 0..10 {
-            tr.record(&common::tick(k, 1_000_000), &plan.tasks[0].signals);
+            trs[0].record(&common::tick(k, 1_000_000), &signals);
         }
     }
     let log = LogFile::open(&path).unwrap();

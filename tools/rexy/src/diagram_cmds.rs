@@ -1,15 +1,15 @@
-//! `rexy run`, `rexy check` and `rexy blocks`: loading, validating, running diagrams and
-//! describing block types.
+//! `rexy run`, `rexy check` and `rexy blocks`: validating and running diagrams (through
+//! [`crate::session`]) and describing block types.
 
 use crate::invalid;
+use crate::session::{self, Observer, Session, Source};
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use rexy_runtime::diagram::{Plan, load_file};
-use rexy_runtime::exec::{RunOptions, run_realtime, run_sim_observed};
-use rexy_runtime::record::RunRecorder;
+use rexy_runtime::Registry;
+use rexy_runtime::diagram::Plan;
 use rexy_runtime::stats::RunStats;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -53,13 +53,10 @@ pub struct BlocksArgs {
     pub markdown: bool,
 }
 
-fn load(path: &Path) -> anyhow::Result<Plan> {
-    let registry = crate::registry::all();
-    let plan = load_file(path, &registry).map_err(|e| invalid(e.to_string()))?;
+fn print_warnings(plan: &Plan) {
     for w in &plan.warnings {
         eprintln!("warning: {w}");
     }
-    Ok(plan)
 }
 
 fn ms(ns: u64) -> String {
@@ -67,22 +64,38 @@ fn ms(ns: u64) -> String {
     if v >= 1.0 { format!("{v:.3} ms") } else { format!("{:.1} µs", ns as f64 * 1e-3) }
 }
 
-/// Opens the MCAP recorder for `--log`.
-/// `start_wall_ns`: the wall-clock instant of nominal time 0 of a real-time run.
-fn open_recorder(path: &Path, plan: &Plan, sim: bool, start_wall_ns: u64) -> anyhow::Result<Box<dyn RunRecorder>> {
-    let opts = if sim {
-        rexy_log::LogOptions::sim()
-    } else {
-        rexy_log::LogOptions { start_wall_ns: Some(start_wall_ns), ..rexy_log::LogOptions::realtime() }
-    };
-    let rec = rexy_log::McapRecorder::create_with(path, plan, &opts).map_err(|e| invalid(e.to_string()))?;
-    Ok(Box::new(rec))
-}
-
 /// The longest `--duration` (about 31 years): nanosecond times stay far from overflow.
 const MAX_DURATION_S: f64 = 1e9;
 
-pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
+/// What `rexy run` shows while it runs: the diagram's warnings, the real-time banner, a
+/// progress bar for long simulated runs.
+struct RunView<'a> {
+    args: &'a RunArgs,
+    duration_ns: Option<u64>,
+    bar: ProgressBar,
+}
+
+impl Observer for RunView<'_> {
+    fn loaded(&mut self, plan: &Plan) {
+        print_warnings(plan);
+    }
+    fn starting(&mut self, _plan: &Plan) {
+        let a = self.args;
+        if !a.sim && !a.quiet {
+            eprintln!(
+                "running {} in real time{}; Ctrl-C stops",
+                a.diagram.display(),
+                self.duration_ns.map(|d| format!(" for {:.3} s", d as f64 * 1e-9)).unwrap_or_default()
+            );
+        }
+    }
+    fn progress(&mut self, t_ns: u64) {
+        self.bar.set_position(t_ns);
+        self.bar.set_message(format!("{:.1} s", t_ns as f64 * 1e-9));
+    }
+}
+
+pub fn run(a: RunArgs, registry: &Registry) -> anyhow::Result<ExitCode> {
     let duration_ns = match a.duration {
         Some(d) if !(d.is_finite() && d > 0.0) => {
             return Err(invalid(format!("--duration {d}: give a positive number of seconds")));
@@ -100,7 +113,6 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     if let Some(p) = &a.stats_json {
         std::fs::File::create(p).map_err(|e| invalid(format!("{}: cannot write the statistics: {e}", p.display())))?;
     }
-    let plan = load(&a.diagram)?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         // A second signal while stopping ends the process at once.
@@ -108,41 +120,24 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             .context("installing signal handlers")?;
         signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
     }
-    // Real time starts a little after set-up, on a wall-clock instant the log shares.
-    let start_wall_ns = rexy_runtime::exec::clock::wall_ns() + 50_000_000;
-    let recorder = match &a.log {
-        Some(p) => Some(open_recorder(p, &plan, a.sim, start_wall_ns)?),
-        None => None,
-    };
-    let opts = RunOptions {
+    let session = Session {
+        source: Source::File(&a.diagram),
+        sim: a.sim,
         duration_ns,
-        stop: Some(stop),
         realtime: !a.no_rt,
-        start_wall_ns: (!a.sim).then_some(start_wall_ns),
+        log: a.log.clone(),
+        stop: Some(stop),
     };
-    let stats = if a.sim {
-        let total = duration_ns.unwrap_or(0);
-        let bar = if a.quiet || total < 10_000_000_000 { ProgressBar::hidden() } else { ProgressBar::new(total) };
-        bar.set_style(
-            ProgressStyle::with_template("{spinner} simulated {msg} [{bar:30}] {percent}% eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        let stats = run_sim_observed(plan, &opts, recorder, &mut |t| {
-            bar.set_position(t);
-            bar.set_message(format!("{:.1} s", t as f64 * 1e-9));
-        });
-        bar.finish_and_clear();
-        stats?
-    } else {
-        if !a.quiet {
-            eprintln!(
-                "running {} in real time{}; Ctrl-C stops",
-                a.diagram.display(),
-                duration_ns.map(|d| format!(" for {:.3} s", d as f64 * 1e-9)).unwrap_or_default()
-            );
-        }
-        run_realtime(plan, &opts, recorder)?
-    };
+    let total = duration_ns.unwrap_or(0);
+    let bar = if !a.sim || a.quiet || total < 10_000_000_000 { ProgressBar::hidden() } else { ProgressBar::new(total) };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} simulated {msg} [{bar:30}] {percent}% eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut view = RunView { args: &a, duration_ns, bar };
+    let stats = session.run(registry, &mut view);
+    view.bar.finish_and_clear();
+    let stats = stats?;
     for w in &stats.warnings {
         eprintln!("warning: {w}");
     }
@@ -188,8 +183,9 @@ fn print_stats(stats: &RunStats) {
     }
 }
 
-pub fn check(a: CheckArgs) -> anyhow::Result<ExitCode> {
-    let plan = load(&a.diagram)?;
+pub fn check(a: CheckArgs, registry: &Registry) -> anyhow::Result<ExitCode> {
+    let plan = session::load(Source::File(&a.diagram), registry)?;
+    print_warnings(&plan);
     out!("{}", describe(&plan));
     Ok(ExitCode::SUCCESS)
 }
@@ -239,14 +235,13 @@ pub fn describe(plan: &Plan) -> String {
     s
 }
 
-pub fn blocks(a: BlocksArgs) -> anyhow::Result<ExitCode> {
-    let registry = crate::registry::all();
+pub fn blocks(a: BlocksArgs, registry: &Registry) -> anyhow::Result<ExitCode> {
     if a.markdown {
-        out!("{}", rexy_runtime::docs::reference_markdown(&registry));
+        out!("{}", rexy_runtime::docs::reference_markdown(registry));
         return Ok(ExitCode::SUCCESS);
     }
     match a.type_name {
-        None => out!("{}", rexy_runtime::docs::block_list(&registry)),
+        None => out!("{}", rexy_runtime::docs::block_list(registry)),
         Some(t) => {
             let (spec, origin) = match t.as_str() {
                 "Inport" => (&rexy_runtime::handoff::INPORT_SPEC, "rexy-runtime"),

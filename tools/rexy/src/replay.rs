@@ -9,11 +9,12 @@
 //! - `rerun LOG [--set TASK.BLOCK.PARAM=VALUE]...`: re-runs the stored diagram in simulated time
 //!   and compares every signal bit for bit (exit 0: identical, 1: a difference, printed).
 
-use crate::invalid;
+use crate::{invalid, invalid_err};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use rexy_log::reader::{ChannelInfo, LogFile};
-use rexy_log::replay::{self, ParamSet, ReplayError, flatten};
+use rexy_log::replay::{ParamSet, flatten};
+use rexy_runtime::Registry;
 use serde_json::Value as J;
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -95,7 +96,7 @@ enum ReplayCmd {
     },
 }
 
-pub fn replay(a: ReplayArgs) -> anyhow::Result<ExitCode> {
+pub fn replay(a: ReplayArgs, registry: &Registry) -> anyhow::Result<ExitCode> {
     match a.cmd {
         ReplayCmd::Info { log, json } => info(&open(&log)?, json),
         ReplayCmd::Print { log, topic, limit } => print(&open(&log)?, &topic, limit),
@@ -103,12 +104,12 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<ExitCode> {
         ReplayCmd::Plot { log, fields, out, from, to, width, height, title } => {
             plot(&open(&log)?, &fields, &out, from, to, (width, height), title)
         }
-        ReplayCmd::Rerun { log, sets, out } => rerun(&open(&log)?, &sets, out),
+        ReplayCmd::Rerun { log, sets, out } => rerun(&open(&log)?, &sets, out, registry),
     }
 }
 
 fn open(path: &Path) -> anyhow::Result<LogFile> {
-    LogFile::open(path).map_err(|e| invalid(e.to_string()))
+    LogFile::open(path).map_err(invalid_err)
 }
 
 fn secs(ns: u64) -> String {
@@ -116,7 +117,7 @@ fn secs(ns: u64) -> String {
 }
 
 fn channels(log: &LogFile) -> anyhow::Result<Vec<ChannelInfo>> {
-    let (ch, stop) = log.channels().map_err(|e| invalid(e.to_string()))?;
+    let (ch, stop) = log.channels().map_err(invalid_err)?;
     if let Some(why) = stop {
         eprintln!("warning: {}: the log is unfinished; read up to where it ends ({why})", log.path.display());
     }
@@ -254,7 +255,7 @@ fn print(log: &LogFile, topic: &str, limit: Option<usize>) -> anyhow::Result<Exi
         n += 1;
         Ok(())
     })
-    .map_err(|e| invalid(e.to_string()))?;
+    .map_err(invalid_err)?;
     let _ = out.flush();
     Ok(ExitCode::SUCCESS)
 }
@@ -321,7 +322,7 @@ fn export(log: &LogFile, out: &Path, topics: &[String]) -> anyhow::Result<ExitCo
         }
         Ok(())
     })
-    .map_err(|e| invalid(e.to_string()))?;
+    .map_err(invalid_err)?;
     if let Some(e) = failure {
         return Err(e);
     }
@@ -441,7 +442,7 @@ fn plot(
         }
         Ok(())
     })
-    .map_err(|e| invalid(e.to_string()))?;
+    .map_err(invalid_err)?;
     for (i, s) in series.iter().enumerate() {
         if s.is_empty() {
             return Err(invalid(format!(
@@ -531,24 +532,18 @@ where
     Ok(())
 }
 
-fn rerun(log: &LogFile, sets: &[String], out: Option<PathBuf>) -> anyhow::Result<ExitCode> {
+fn rerun(log: &LogFile, sets: &[String], out: Option<PathBuf>, registry: &Registry) -> anyhow::Result<ExitCode> {
     let sets: Vec<ParamSet> =
         sets.iter().map(|s| ParamSet::parse(s)).collect::<Result<_, _>>().map_err(|e| invalid(e.to_string()))?;
     let (keep, path) = match out {
         Some(p) => (true, p),
         None => (false, std::env::temp_dir().join(format!("rexy-rerun-{}.mcap", std::process::id()))),
     };
-    let registry = crate::registry::all();
-    let r = replay::rerun(log, &registry, &sets, &path);
+    let r = crate::session::rerun(log, registry, &sets, &path);
     if !keep {
         let _ = std::fs::remove_file(&path);
     }
-    let report = match r {
-        Ok(r) => r,
-        Err(ReplayError::Invalid(m)) => return Err(invalid(m)),
-        Err(ReplayError::Log(e)) => return Err(invalid(e.to_string())),
-        Err(e @ ReplayError::Failed(_)) => return Err(e.into()),
-    };
+    let report = r?;
     match &report.difference {
         None => {
             outln!(

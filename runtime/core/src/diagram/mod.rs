@@ -56,27 +56,25 @@ pub struct BlockInstance {
 }
 
 impl TaskPlan {
+    /// The task as a recorder sees it (part of the run's [`RunLayout`](crate::record::RunLayout)).
     pub fn layout(&self) -> TaskLayout {
         TaskLayout {
-            task: self.name.clone(),
+            name: self.name.clone(),
             period_ns: self.period_ns,
+            priority: self.priority,
             blocks: self
                 .blocks
                 .iter()
                 .map(|b| BlockLayout {
                     name: b.name.clone(),
                     type_name: b.spec.name,
+                    spec: b.spec,
                     outputs: b.spec.outputs.iter().map(|p| p.name).zip(b.output_types.iter().copied()).collect(),
                     first_signal: b.outputs.start,
+                    scene: b.scene,
                 })
                 .collect(),
         }
-    }
-}
-
-impl Plan {
-    pub fn layouts(&self) -> Vec<TaskLayout> {
-        self.tasks.iter().map(TaskPlan::layout).collect()
     }
 }
 

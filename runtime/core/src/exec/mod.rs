@@ -1,6 +1,8 @@
 //! The executive: runs a [`Plan`](crate::diagram::Plan) in real time ([`realtime`]: one thread
 //! per task on an absolute-deadline grid) or in simulated time ([`sim`]: all tasks interleaved
-//! in virtual time, deterministic). Both step tasks through [`task::TaskRunner`].
+//! in virtual time, deterministic). Both step tasks through [`task::TaskRunner`], and both give
+//! every recorder of the run the same [`RunLayout`] before the first tick and the same
+//! [`RunStats`] after the last.
 
 pub mod clock;
 pub mod realtime;
@@ -10,8 +12,12 @@ pub mod task;
 pub use realtime::run_realtime;
 pub use sim::{run_sim, run_sim_observed};
 
+use crate::diagram::Plan;
+use crate::record::{RecordError, RunLayout, RunMode, RunRecorder};
+use crate::stats::RunStats;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
+use task::TaskRunner;
 
 /// How to run.
 #[derive(Debug, Clone, Default)]
@@ -32,8 +38,63 @@ pub struct RunOptions {
 pub enum ExecError {
     #[error("a simulated run needs a duration (--duration SECONDS)")]
     NoDuration,
-    #[error("cannot start a task thread: {0}")]
-    Spawn(String),
-    #[error("the recorder failed: {0}")]
-    Recorder(String),
+    #[error("cannot start a task thread")]
+    Spawn(#[source] std::io::Error),
+    #[error("task `{0}`'s thread panicked")]
+    TaskPanicked(String),
+    #[error("the recorder failed")]
+    Recorder(#[source] RecordError),
+}
+
+/// A plan split for running: one runner per task, each with the task recorders every recorder
+/// gave for it, and the plan's warnings.
+struct Started {
+    runners: Vec<TaskRunner>,
+    warnings: Vec<String>,
+}
+
+/// Builds the run's layout from `plan` (its text and files move into it), starts every
+/// recorder on it, and hands each task's runner its task recorders (one per recorder, in the
+/// recorders' order).
+fn start(
+    plan: Plan,
+    mode: RunMode,
+    start_wall_ns: u64,
+    recorders: &mut [Box<dyn RunRecorder>],
+) -> Result<Started, ExecError> {
+    let Plan { path, text, tick_ns, tasks, files, warnings } = plan;
+    let layout = RunLayout {
+        diagram_path: path,
+        diagram_toml: text,
+        tick_ns,
+        files,
+        mode,
+        start_wall_ns,
+        tasks: tasks.iter().map(|t| t.layout()).collect(),
+    };
+    let mut per_task: Vec<Vec<_>> = tasks.iter().map(|_| Vec::with_capacity(recorders.len())).collect();
+    for r in recorders.iter_mut() {
+        let task_recorders = r.start(&layout).map_err(ExecError::Recorder)?;
+        if task_recorders.len() != per_task.len() {
+            let msg = format!("{} task recorder(s) for {} task(s)", task_recorders.len(), per_task.len());
+            return Err(ExecError::Recorder(msg.into()));
+        }
+        for (slot, tr) in per_task.iter_mut().zip(task_recorders) {
+            slot.push(tr);
+        }
+    }
+    let runners = tasks.into_iter().zip(per_task).map(|(t, rec)| TaskRunner::new(t, rec)).collect();
+    Ok(Started { runners, warnings })
+}
+
+/// Finishes every recorder (each one, even after another failed), after the task recorders
+/// have been dropped. The first failure is the run's error.
+fn finish(recorders: &mut [Box<dyn RunRecorder>], stats: &RunStats) -> Result<(), ExecError> {
+    let mut first = None;
+    for r in recorders.iter_mut() {
+        if let Err(e) = r.finish(stats) {
+            first.get_or_insert(e);
+        }
+    }
+    first.map_or(Ok(()), |e| Err(ExecError::Recorder(e)))
 }

@@ -11,9 +11,9 @@
 
 use super::clock::{now_ns, sleep_until_ns, wall_ns};
 use super::task::TaskRunner;
-use super::{ExecError, RunOptions};
+use super::{ExecError, RunOptions, Started, finish, start};
 use crate::diagram::Plan;
-use crate::record::RunRecorder;
+use crate::record::{RunMode, RunRecorder};
 use crate::stats::RunStats;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -24,24 +24,22 @@ use thread_priority::{RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriori
 const STOP_POLL_NS: u64 = 50_000_000;
 
 /// Runs `plan` in real time until `opts.duration_ns` of nominal time has passed (every tick with
-/// nominal time below it) or a stop is requested.
+/// nominal time below it) or a stop is requested, recording to every one of `recorders`.
 pub fn run_realtime(
     plan: Plan,
     opts: &RunOptions,
-    mut recorder: Option<Box<dyn RunRecorder>>,
+    mut recorders: Vec<Box<dyn RunRecorder>>,
 ) -> Result<RunStats, ExecError> {
     let memory_problem = if opts.realtime { lock_memory() } else { None };
     let priority_problem: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
     let stop = opts.stop.clone().unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
     let duration = opts.duration_ns.unwrap_or(u64::MAX);
-    let runners: Vec<TaskRunner> = TaskRunner::all(plan.tasks, recorder.as_deref_mut());
-    // Everything is built: start all grids from one instant, a little in the future (or the
-    // monotonic instant matching the requested wall-clock start).
-    let now = now_ns();
-    let start = match opts.start_wall_ns {
-        Some(w) => now + w.saturating_sub(wall_ns()),
-        None => now + 2_000_000,
-    };
+    // Nominal time 0: the requested wall-clock instant, or a little in the future.
+    let start_wall_ns = opts.start_wall_ns.unwrap_or_else(|| wall_ns() + 2_000_000);
+    let Started { runners, mut warnings } = start(plan, RunMode::Realtime, start_wall_ns, &mut recorders)?;
+    // Everything is built: start all grids from the monotonic instant matching that wall-clock
+    // instant (right away if it has passed).
+    let start = now_ns() + start_wall_ns.saturating_sub(wall_ns());
     let mut handles = Vec::new();
     for runner in runners {
         let stop = stop.clone();
@@ -62,29 +60,26 @@ pub fn run_realtime(
                 }
                 task_loop(runner, start, duration, &stop)
             })
-            .map_err(|e| ExecError::Spawn(e.to_string()))?;
-        handles.push(handle);
+            .map_err(ExecError::Spawn)?;
+        handles.push((name, handle));
     }
     let mut tasks = Vec::new();
     let mut faults = Vec::new();
-    for h in handles {
-        let runner = h.join().map_err(|_| ExecError::Spawn("a task thread panicked".into()))?;
+    for (name, h) in handles {
+        let runner = h.join().map_err(|_| ExecError::TaskPanicked(name))?;
         tasks.push(runner.stats.report(&runner.plan.name, runner.plan.period_ns));
         faults.extend(runner.faults.iter().cloned());
         drop(runner);
     }
     let end = now_ns();
-    let mut warnings = plan.warnings;
     let priority_problem = priority_problem.lock().ok().and_then(|p| p.clone());
     if let Some(w) = realtime_warning(priority_problem, memory_problem) {
         warnings.push(w);
     }
     let nominal_ns = if duration == u64::MAX { end.saturating_sub(start) } else { duration };
-    let stats =
-        RunStats { tasks, mode: "realtime".into(), wall_ns: end.saturating_sub(start), nominal_ns, warnings, faults };
-    if let Some(r) = recorder.as_mut() {
-        r.finish(&stats).map_err(ExecError::Recorder)?;
-    }
+    let mode = RunMode::Realtime.name().into();
+    let stats = RunStats { tasks, mode, wall_ns: end.saturating_sub(start), nominal_ns, warnings, faults };
+    finish(&mut recorders, &stats)?;
     Ok(stats)
 }
 

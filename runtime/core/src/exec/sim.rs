@@ -3,29 +3,31 @@
 //! first, then declaration order; hand-offs behave as in real time (a reader sees what
 //! completed writer ticks published). Two runs of the same diagram give identical results.
 
-use super::task::TaskRunner;
-use super::{ExecError, RunOptions};
+use super::clock::wall_ns;
+use super::{ExecError, RunOptions, Started, finish, start};
 use crate::diagram::Plan;
-use crate::record::RunRecorder;
+use crate::record::{RunMode, RunRecorder};
 use crate::stats::RunStats;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-/// Runs `plan` in simulated time for `opts.duration_ns` (every tick with nominal time below it).
-pub fn run_sim(plan: Plan, opts: &RunOptions, recorder: Option<Box<dyn RunRecorder>>) -> Result<RunStats, ExecError> {
-    run_sim_observed(plan, opts, recorder, &mut |_| {})
+/// Runs `plan` in simulated time for `opts.duration_ns` (every tick with nominal time below it),
+/// recording to every one of `recorders`.
+pub fn run_sim(plan: Plan, opts: &RunOptions, recorders: Vec<Box<dyn RunRecorder>>) -> Result<RunStats, ExecError> {
+    run_sim_observed(plan, opts, recorders, &mut |_| {})
 }
 
 /// [`run_sim`], calling `progress(t_ns)` about every 1% of the run (for a progress bar).
 pub fn run_sim_observed(
     plan: Plan,
     opts: &RunOptions,
-    mut recorder: Option<Box<dyn RunRecorder>>,
+    mut recorders: Vec<Box<dyn RunRecorder>>,
     progress: &mut dyn FnMut(u64),
 ) -> Result<RunStats, ExecError> {
     let duration = opts.duration_ns.ok_or(ExecError::NoDuration)?;
     let wall = Instant::now();
-    let mut runners: Vec<TaskRunner> = TaskRunner::all(plan.tasks, recorder.as_deref_mut());
+    let start_wall_ns = opts.start_wall_ns.unwrap_or_else(wall_ns);
+    let Started { mut runners, warnings } = start(plan, RunMode::Sim, start_wall_ns, &mut recorders)?;
     // Fixed order at equal instants: priority (high first), then declaration order.
     let mut order: Vec<usize> = (0..runners.len()).collect();
     order.sort_by_key(|&i| (std::cmp::Reverse(runners[i].plan.priority), i));
@@ -68,16 +70,14 @@ pub fn run_sim_observed(
     }
     let mut stats = RunStats {
         tasks: runners.iter().map(|r| r.stats.report(&r.plan.name, r.plan.period_ns)).collect(),
-        mode: "sim".into(),
+        mode: RunMode::Sim.name().into(),
         wall_ns: wall.elapsed().as_nanos() as u64,
         nominal_ns: duration,
-        warnings: plan.warnings,
+        warnings,
         faults: runners.iter().flat_map(|r| r.faults.iter().cloned()).collect(),
     };
     drop(runners);
-    if let Some(r) = recorder.as_mut() {
-        r.finish(&stats).map_err(ExecError::Recorder)?;
-    }
+    finish(&mut recorders, &stats)?;
     stats.wall_ns = wall.elapsed().as_nanos() as u64;
     Ok(stats)
 }

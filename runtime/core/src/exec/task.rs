@@ -1,19 +1,19 @@
 //! One task's tick: step every block in execution order over the task's signal table, then
-//! run every block's `update`, then hand the signals to the recorder. This is the real-time
+//! run every block's `update`, then hand the signals to each recorder in turn. This is the real-time
 //! path: it allocates nothing and takes no lock. A panicking block is contained: it is stopped
 //! (its outputs keep their last values), the fault is counted and reported.
 
 use crate::block::{Io, StepCtx};
 use crate::diagram::TaskPlan;
-use crate::record::{RunRecorder, TaskRecorder, TickInfo};
+use crate::record::{TaskRecorder, TickInfo};
 use crate::stats::TaskStats;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
-/// A task ready to tick: its plan, its statistics, its recorder.
+/// A task ready to tick: its plan, its statistics, its recorders (one per recorder of the run).
 pub struct TaskRunner {
     pub plan: TaskPlan,
     pub stats: TaskStats,
-    pub recorder: Option<Box<dyn TaskRecorder>>,
+    pub recorders: Vec<Box<dyn TaskRecorder>>,
     /// Per block: stopped after a panic.
     faulted: Vec<bool>,
     /// Faults contained so far (messages built off the fast path, only when one happens).
@@ -22,21 +22,10 @@ pub struct TaskRunner {
 }
 
 impl TaskRunner {
-    pub fn new(plan: TaskPlan, recorder: Option<Box<dyn TaskRecorder>>) -> Self {
+    pub fn new(plan: TaskPlan, recorders: Vec<Box<dyn TaskRecorder>>) -> Self {
         let n = plan.blocks.len();
         let period_s = plan.period_ns as f64 * 1e-9;
-        Self { plan, stats: TaskStats::new(), recorder, faulted: vec![false; n], faults: Vec::new(), period_s }
-    }
-
-    /// One runner per task, each with the recorder's task recorder when there is a recorder.
-    pub fn all(tasks: Vec<TaskPlan>, mut recorder: Option<&mut (dyn RunRecorder + '_)>) -> Vec<TaskRunner> {
-        tasks
-            .into_iter()
-            .map(|t| {
-                let rec = recorder.as_mut().map(|r| r.task_recorder(&t.layout()));
-                TaskRunner::new(t, rec)
-            })
-            .collect()
+        Self { plan, stats: TaskStats::new(), recorders, faulted: vec![false; n], faults: Vec::new(), period_s }
     }
 
     /// Resets every block (before the first tick of a run).
@@ -90,7 +79,7 @@ impl TaskRunner {
                     b.spec.name,
                     t_ns as f64 * 1e-9
                 );
-                if let Some(r) = &mut self.recorder {
+                for r in &mut self.recorders {
                     r.event(t_ns, &msg);
                 }
                 self.faults.push(msg);
@@ -98,11 +87,11 @@ impl TaskRunner {
         }
     }
 
-    /// Records a finished tick in the statistics and the recorder.
+    /// Records a finished tick in the statistics and in every recorder, one after the other.
     pub fn finish_tick(&mut self, tick: u64, t_ns: u64, lateness_ns: u64, exec_ns: u64) {
         self.stats.record(t_ns, lateness_ns, exec_ns);
-        if let Some(r) = &mut self.recorder {
-            let info = TickInfo { tick, t_ns, lateness_ns, exec_ns, overruns: self.stats.overruns };
+        let info = TickInfo { tick, t_ns, lateness_ns, exec_ns, overruns: self.stats.overruns };
+        for r in &mut self.recorders {
             r.record(&info, &self.plan.signals);
         }
     }

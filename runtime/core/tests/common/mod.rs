@@ -3,7 +3,7 @@
 
 use rexy_runtime::block::{BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx};
 use rexy_runtime::param::{ParamDefault, ParamKind, ParamSpec};
-use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
+use rexy_runtime::record::{RecordError, RunLayout, RunRecorder, TaskRecorder, TickInfo};
 use rexy_runtime::stats::RunStats;
 use rexy_runtime::{Block, Registry, SignalType, Value};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -286,10 +286,14 @@ impl TaskRecorder for MemTask {
     }
 }
 impl RunRecorder for MemRecorder {
-    fn task_recorder(&mut self, layout: &TaskLayout) -> Box<dyn TaskRecorder> {
-        Box::new(MemTask { name: layout.task.clone(), trace: self.trace.clone() })
+    fn start(&mut self, run: &RunLayout) -> Result<Vec<Box<dyn TaskRecorder>>, RecordError> {
+        Ok(run
+            .tasks
+            .iter()
+            .map(|t| Box::new(MemTask { name: t.name.clone(), trace: self.trace.clone() }) as Box<dyn TaskRecorder>)
+            .collect())
     }
-    fn finish(&mut self, stats: &RunStats) -> Result<(), String> {
+    fn finish(&mut self, stats: &RunStats) -> Result<(), RecordError> {
         *self.finished.lock().unwrap() = Some(stats.clone());
         Ok(())
     }

@@ -1,16 +1,14 @@
-//! A synthetic plan for recorder tests: tasks of blocks with every kind of output, driven by
-//! hand (no executive), plus a scene extension drawing frames and a cylinder.
+//! A synthetic run layout for recorder tests, as the executive would hand it: tasks of blocks
+//! with every kind of output, driven by hand (no diagram, no executive), plus a scene
+//! extension drawing frames and a cylinder.
 #![allow(dead_code)]
 
 use nalgebra::{DMatrix, DVector};
 use rexy_runtime::block::LoadedFile;
-use rexy_runtime::diagram::{BlockInstance, Plan, TaskPlan};
-use rexy_runtime::record::TickInfo;
+use rexy_runtime::record::{BlockLayout, RunLayout, RunMode, TaskLayout, TickInfo};
 use rexy_runtime::scene::SceneItem;
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, SignalType, StepCtx, Value};
+use rexy_runtime::{BlockSpec, PortSpec, SignalType, Value};
 use std::path::PathBuf;
-
-pub struct Probe;
 
 pub static SPEC: BlockSpec = BlockSpec {
     name: "PROBE",
@@ -26,16 +24,6 @@ pub static SPEC: BlockSpec = BlockSpec {
     ],
     params: &[],
 };
-
-impl Block for Probe {
-    fn spec() -> &'static BlockSpec {
-        &SPEC
-    }
-    fn init(_ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
-        Ok(Probe)
-    }
-    fn step(&mut self, _ctx: &StepCtx, _io: &mut Io<'_>) {}
-}
 
 pub const OUTPUTS: [SignalType; 5] =
     [SignalType::Real, SignalType::Vector(3), SignalType::Matrix(4, 4), SignalType::Bool, SignalType::Int];
@@ -62,51 +50,45 @@ pub fn probe_scene(block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
     });
 }
 
-/// A plan of tasks `(name, period_ns, blocks)`; block `j` of each task is `b{j}`.
-pub fn plan(tasks: &[(&str, u64, usize)], with_scene: bool) -> Plan {
-    let mut tps = Vec::new();
-    for (name, period_ns, nblocks) in tasks {
-        let mut blocks = Vec::new();
-        let mut signals = Vec::new();
-        for j in 0..*nblocks {
-            let start = signals.len();
-            for t in OUTPUTS {
-                signals.push(t.zero());
-            }
-            blocks.push(BlockInstance {
-                name: format!("b{j}"),
-                spec: &SPEC,
-                block: Box::new(Probe),
-                outputs: start..signals.len(),
-                output_types: OUTPUTS.to_vec(),
-                input_types: vec![],
-                inputs: vec![],
-                scene: if with_scene && j == 0 { Some(probe_scene) } else { None },
-                line: j + 1,
-            });
-        }
-        tps.push(TaskPlan {
+/// A run of tasks `(name, period_ns, blocks)`; block `j` of each task is `b{j}`, its outputs
+/// at slots `5 j ..`. Real-time layouts start at the wall-clock instant 1.7e18 ns.
+pub fn layout(tasks: &[(&str, u64, usize)], with_scene: bool, mode: RunMode) -> RunLayout {
+    let tasks = tasks
+        .iter()
+        .map(|(name, period_ns, nblocks)| TaskLayout {
             name: name.to_string(),
-            factor: 1,
             period_ns: *period_ns,
             priority: 50,
-            offset_ns: 0,
-            blocks,
-            signals,
-        });
-    }
-    Plan {
-        path: PathBuf::from("synthetic.toml"),
-        text: "# synthetic\n[tasks.fast]\nfactor = 1\n".into(),
-        tick_ns: tasks.first().map(|t| t.1).unwrap_or(1_000_000),
-        tasks: tps,
+            blocks: (0..*nblocks)
+                .map(|j| BlockLayout {
+                    name: format!("b{j}"),
+                    type_name: SPEC.name,
+                    spec: &SPEC,
+                    outputs: SPEC.outputs.iter().map(|p| p.name).zip(OUTPUTS).collect(),
+                    first_signal: j * OUTPUTS.len(),
+                    scene: if with_scene && j == 0 { Some(probe_scene) } else { None },
+                })
+                .collect(),
+        })
+        .collect();
+    RunLayout {
+        diagram_path: PathBuf::from("synthetic.toml"),
+        diagram_toml: "# synthetic\n[tasks.fast]\nfactor = 1\n".into(),
+        tick_ns: 1_000_000,
         files: vec![LoadedFile {
             name: "robot/dh.csv".into(),
             path: PathBuf::from("/robots/robot/dh.csv"),
             contents: b"d,a,alpha\n0.3,0,1.5707963267948966\n".to_vec(),
         }],
-        warnings: vec![],
+        mode,
+        start_wall_ns: 1_700_000_000_000_000_000,
+        tasks,
     }
+}
+
+/// A task's signal table, every output at zero.
+pub fn signals(task: &TaskLayout) -> Vec<Value> {
+    task.blocks.iter().flat_map(|b| b.outputs.iter().map(|(_, ty)| ty.zero())).collect()
 }
 
 /// Deterministic, changing values for tick `k` of a block `j` (some non-finite).

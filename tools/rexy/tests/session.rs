@@ -1,14 +1,15 @@
-//! Re-running a log: the stored diagram and files reproduce every signal bit for bit; a changed
-//! parameter is reported at its first difference.
+//! The one load -> record -> run sequence (`rexy::session`) with a registry of its own:
+//! recording a diagram file, then re-running the log: the stored diagram and files reproduce
+//! every signal bit for bit; a changed parameter is reported at its first difference; bad
+//! input is `Invalid` (exit 2).
 
-use rexy_log::replay::{ParamSet, ReplayError, rerun};
-use rexy_log::{LogFile, LogOptions, McapRecorder};
-use rexy_runtime::block::DiskFiles;
-use rexy_runtime::diagram::load_str;
-use rexy_runtime::exec::{RunOptions, run_sim};
+use rexy::Invalid;
+use rexy::session::{Session, Source, rerun};
+use rexy_log::LogFile;
+use rexy_log::replay::ParamSet;
 use rexy_runtime::param::{ParamDefault, ParamKind, ParamSpec};
 use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, Registry, SignalType, StepCtx};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// y = number of ticks; V = [t, sin t, cos t].
 struct Ramp(f64);
@@ -79,38 +80,51 @@ fn record(dir: &Path, log: &Path) {
     std::fs::write(dir.join("data/numbers.csv"), "x\n1\n2\n").unwrap();
     let diagram = dir.join("d.toml");
     std::fs::write(&diagram, DIAGRAM).unwrap();
-    let plan = load_str(&diagram, DIAGRAM, &registry(), &DiskFiles).unwrap();
-    assert_eq!(plan.files.len(), 1);
-    let rec = McapRecorder::create_with(log, &plan, &LogOptions::sim()).unwrap();
-    let opts = RunOptions { duration_ns: Some(1_500_000_000), ..Default::default() };
-    run_sim(plan, &opts, Some(Box::new(rec))).unwrap();
+    let session = Session {
+        source: Source::File(&diagram),
+        sim: true,
+        duration_ns: Some(1_500_000_000),
+        realtime: false,
+        log: Some(log.to_path_buf()),
+        stop: None,
+    };
+    let stats = session.run(&registry(), &mut ()).unwrap();
+    assert_eq!(stats.tasks[0].ticks, 1500);
+    assert_eq!(LogFile::open(log).unwrap().files().len(), 1, "the loaded file is attached");
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rexy-session-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }
 
 #[test]
 fn rerun_without_changes_finds_no_difference_even_without_the_files() {
-    let dir = tempfile::tempdir().unwrap();
-    let log_path = dir.path().join("run.mcap");
-    record(&dir.path().join("src"), &log_path);
+    let dir = temp_dir("same");
+    let log_path = dir.join("run.mcap");
+    record(&dir.join("src"), &log_path);
     // The log alone suffices: the diagram's folder is gone.
-    std::fs::remove_dir_all(dir.path().join("src")).unwrap();
+    std::fs::remove_dir_all(dir.join("src")).unwrap();
     let log = LogFile::open(&log_path).unwrap();
-    let report = rerun(&log, &registry(), &[], &dir.path().join("again.mcap")).unwrap();
+    let report = rerun(&log, &registry(), &[], &dir.join("again.mcap")).unwrap();
     assert_eq!(report.duration_ns, 1_500_000_000);
     assert!(report.difference.is_none(), "{:?}", report.difference);
     // 1500 fast ticks × 2 blocks + 150 slow ticks × 1 block (timing channels are not compared).
     assert_eq!(report.messages, 1500 * 2 + 150);
     // Byte-identical, in fact.
-    assert_eq!(std::fs::read(&log_path).unwrap(), std::fs::read(dir.path().join("again.mcap")).unwrap());
+    assert_eq!(std::fs::read(&log_path).unwrap(), std::fs::read(dir.join("again.mcap")).unwrap());
 }
 
 #[test]
 fn rerun_with_a_changed_parameter_reports_the_first_difference() {
-    let dir = tempfile::tempdir().unwrap();
-    let log_path = dir.path().join("run.mcap");
-    record(&dir.path().join("src"), &log_path);
+    let dir = temp_dir("changed");
+    let log_path = dir.join("run.mcap");
+    record(&dir.join("src"), &log_path);
     let log = LogFile::open(&log_path).unwrap();
     let sets = [ParamSet::parse("fast.g.k=0.75").unwrap()];
-    let report = rerun(&log, &registry(), &sets, &dir.path().join("changed.mcap")).unwrap();
+    let report = rerun(&log, &registry(), &sets, &dir.join("changed.mcap")).unwrap();
     let d = report.difference.expect("a difference");
     assert_eq!(d.topic, "/fast/g");
     assert_eq!(d.field, "y");
@@ -121,14 +135,19 @@ fn rerun_with_a_changed_parameter_reports_the_first_difference() {
 
 #[test]
 fn rerun_rejects_a_bad_set_and_a_value_the_block_rejects() {
-    let dir = tempfile::tempdir().unwrap();
-    let log_path = dir.path().join("run.mcap");
-    record(&dir.path().join("src"), &log_path);
+    let dir = temp_dir("bad");
+    let log_path = dir.join("run.mcap");
+    record(&dir.join("src"), &log_path);
     let log = LogFile::open(&log_path).unwrap();
-    let out = dir.path().join("x.mcap");
+    let out = dir.join("x.mcap");
     let e = rerun(&log, &registry(), &[ParamSet::parse("fast.nope.k=1").unwrap()], &out).unwrap_err();
-    assert!(matches!(e, ReplayError::Invalid(_)), "{e}");
+    assert!(e.is::<Invalid>(), "{e}");
+    assert!(e.to_string().contains("no block `nope`"), "{e}");
     let e = rerun(&log, &registry(), &[ParamSet::parse("fast.g.k=\"abc\"").unwrap()], &out).unwrap_err();
-    assert!(matches!(e, ReplayError::Invalid(_)), "{e}");
+    assert!(e.is::<Invalid>(), "{e}");
     assert!(e.to_string().contains("does not load"), "{e}");
+    // A log path that cannot be written is bad input too, found before anything runs.
+    let e = rerun(&log, &registry(), &[], &dir.join("no/such/dir/x.mcap")).unwrap_err();
+    assert!(e.is::<Invalid>(), "{e}");
+    assert!(e.to_string().contains("no/such/dir/x.mcap: No such file"), "{e}");
 }

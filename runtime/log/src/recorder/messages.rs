@@ -1,0 +1,279 @@
+//! What a run's recording holds, wherever it goes: the topics, the schemas, and the JSON
+//! messages of every tick, encoded from the [`Sample`]s the task threads copied. The MCAP
+//! logger writes them to a file; a live view sends the very same messages (same topics,
+//! schemas and log times) by implementing [`MessageSink`] over its connection.
+//!
+//! - one channel per block, `/{task}/{block}`, schema `rexy.{TYPE}` (its outputs, typed);
+//! - one timing channel per task, `/rexy/{task}/timing`, schema `rexy.TaskTiming`;
+//! - the events channel `/rexy/events` (faults), schema `rexy.Event`;
+//! - for blocks with a scene extension, `foxglove.FrameTransform` on `/{task}/{block}/tf/{child}`
+//!   and `foxglove.SceneUpdate` on `/{task}/{block}/scene` ([`super::scene`]), announced when
+//!   first drawn.
+//!
+//! Log time = the run's start + the tick's nominal time, where the start is 0 in simulated
+//! time (so a `--sim` recording holds no wall-clock value) and the wall-clock instant of
+//! nominal time 0 in real time ([`log_start_ns`]).
+
+use super::scene::SceneEnc;
+use super::task::{Sample, fields};
+use crate::json::{self, PortSchema};
+use rexy_runtime::SignalType;
+use rexy_runtime::record::{BlockLayout, RunLayout, RunMode};
+
+/// Topic of the events channel (faults reported by tasks).
+pub const EVENTS_TOPIC: &str = "/rexy/events";
+pub const TIMING_SCHEMA_NAME: &str = "rexy.TaskTiming";
+pub const TIMING_SCHEMA: &str = r#"{"title":"rexy.TaskTiming","description":"Timing of one tick of a task","type":"object","properties":{"tick":{"type":"integer","description":"tick index on the task's grid"},"t_ns":{"type":"integer","description":"nominal time since the start [ns]"},"lateness_ns":{"type":"integer","description":"start of the tick after its nominal release [ns]"},"exec_ns":{"type":"integer","description":"time the blocks' steps took [ns]"},"overruns":{"type":"integer","description":"grid points skipped so far"},"dropped":{"type":"integer","description":"ticks the logger dropped so far"}},"required":["tick","t_ns","lateness_ns","exec_ns","overruns","dropped"],"additionalProperties":false}"#;
+pub const EVENT_SCHEMA_NAME: &str = "rexy.Event";
+pub const EVENT_SCHEMA: &str = r#"{"title":"rexy.Event","description":"A fault or notice reported by a task","type":"object","properties":{"task":{"type":"string"},"text":{"type":"string"}},"required":["task","text"],"additionalProperties":false}"#;
+
+/// The channel of a block's outputs.
+pub fn block_topic(task: &str, block: &str) -> String {
+    format!("/{task}/{block}")
+}
+
+/// The timing channel of a task.
+pub fn timing_topic(task: &str) -> String {
+    format!("/rexy/{task}/timing")
+}
+
+/// The channel of one frame a block's scene extension draws (one per child frame, so that log
+/// time increases on each).
+pub fn frame_topic(task: &str, block: &str, child: &str) -> String {
+    format!("/{task}/{block}/tf/{child}")
+}
+
+/// The channel of a block's scene entities (obstacle cylinders).
+pub fn scene_topic(task: &str, block: &str) -> String {
+    format!("/{task}/{block}/scene")
+}
+
+/// The schema name of a block type's messages.
+pub fn block_schema_name(type_name: &str) -> String {
+    format!("rexy.{type_name}")
+}
+
+/// The JSON Schema of a block's messages: its outputs with their types, docs and units.
+pub fn block_schema(b: &BlockLayout) -> Vec<u8> {
+    let ports: Vec<PortSchema<'_>> = b
+        .outputs
+        .iter()
+        .map(|(name, ty)| {
+            let spec = b.spec.outputs.iter().find(|p| p.name == *name);
+            let description = match spec {
+                None => String::new(),
+                Some(p) if p.unit.is_empty() => p.doc.to_string(),
+                Some(p) => format!("{} [{}]", p.doc, p.unit),
+            };
+            PortSchema { name, ty: *ty, description }
+        })
+        .collect();
+    json::block_schema(&block_schema_name(b.type_name), b.spec.summary, &ports)
+}
+
+/// The log time of nominal time 0: 0 in simulated time, the wall-clock start in real time.
+pub fn log_start_ns(run: &RunLayout) -> u64 {
+    match run.mode {
+        RunMode::Sim => 0,
+        RunMode::Realtime => run.start_wall_ns,
+    }
+}
+
+/// A channel as a sink announces it.
+#[derive(Debug, Clone, Copy)]
+pub struct ChannelDef<'a> {
+    pub topic: &'a str,
+    /// Schema name; the schema's encoding is always `jsonschema`, the messages' `json`.
+    pub schema_name: &'a str,
+    pub schema: &'a [u8],
+}
+
+/// Where encoded messages go: an MCAP writer, a live connection.
+pub trait MessageSink {
+    /// The sink's handle of a channel.
+    type Channel: Copy;
+    type Error;
+    /// Announces a channel (schemas of the same name and text may be shared).
+    fn add_channel(&mut self, def: &ChannelDef<'_>) -> Result<Self::Channel, Self::Error>;
+    /// One JSON message; `sequence` counts per channel from 0 (block and scene messages carry
+    /// their block's count).
+    fn write(
+        &mut self,
+        channel: Self::Channel,
+        sequence: u32,
+        log_time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), Self::Error>;
+}
+
+/// One output port: its `"name":` bytes, type and offset into the sample data.
+pub(super) struct PortEnc {
+    pub key: Vec<u8>,
+    pub ty: SignalType,
+    pub offset: usize,
+}
+
+impl PortEnc {
+    /// The port's raw bits within `data` (empty when out of range).
+    pub fn bits<'d>(&self, data: &'d [u64]) -> &'d [u64] {
+        let end = (self.offset + self.ty.scalar_count()).min(data.len());
+        data.get(self.offset..end).unwrap_or(&[])
+    }
+}
+
+struct BlockEnc<C> {
+    channel: C,
+    seq: u32,
+    ports: Vec<PortEnc>,
+    scene: Option<SceneEnc<C>>,
+}
+
+struct TaskEnc<C> {
+    name: String,
+    blocks: Vec<BlockEnc<C>>,
+    timing: C,
+    timing_seq: u32,
+}
+
+/// Encodes a run's samples and events as messages on one sink's channels.
+pub struct Encoder<C> {
+    start_ns: u64,
+    tasks: Vec<TaskEnc<C>>,
+    events: C,
+    events_seq: u32,
+    buf: Vec<u8>,
+}
+
+impl<C: Copy> Encoder<C> {
+    /// Announces every channel known before the first tick on `sink`: task by task, each
+    /// block's then the task's timing channel; then the events channel. `scene_period_ns`:
+    /// scene extensions are called at most once per this much of a task's time.
+    pub fn new<S: MessageSink<Channel = C>>(
+        run: &RunLayout,
+        scene_period_ns: u64,
+        sink: &mut S,
+    ) -> Result<Encoder<C>, S::Error> {
+        let mut tasks = Vec::with_capacity(run.tasks.len());
+        for task in &run.tasks {
+            let (fields, _) = fields(task);
+            let mut fields = fields.into_iter();
+            let mut blocks = Vec::with_capacity(task.blocks.len());
+            for b in &task.blocks {
+                let schema = block_schema(b);
+                let topic = block_topic(&task.name, &b.name);
+                let schema_name = block_schema_name(b.type_name);
+                let channel =
+                    sink.add_channel(&ChannelDef { topic: &topic, schema_name: &schema_name, schema: &schema })?;
+                let ports = b
+                    .outputs
+                    .iter()
+                    .zip(fields.by_ref())
+                    .map(|((name, ty), f)| {
+                        let mut key = Vec::new();
+                        json::push_key(&mut key, name);
+                        PortEnc { key, ty: *ty, offset: f.offset }
+                    })
+                    .collect();
+                let every = scene_period_ns.div_ceil(task.period_ns.max(1)).max(1);
+                let scene = b.scene.map(|f| SceneEnc::new(&task.name, &b.name, f, every, &b.outputs));
+                blocks.push(BlockEnc { channel, seq: 0, ports, scene });
+            }
+            let timing = sink.add_channel(&ChannelDef {
+                topic: &timing_topic(&task.name),
+                schema_name: TIMING_SCHEMA_NAME,
+                schema: TIMING_SCHEMA.as_bytes(),
+            })?;
+            tasks.push(TaskEnc { name: task.name.clone(), blocks, timing, timing_seq: 0 });
+        }
+        let events = sink.add_channel(&ChannelDef {
+            topic: EVENTS_TOPIC,
+            schema_name: EVENT_SCHEMA_NAME,
+            schema: EVENT_SCHEMA.as_bytes(),
+        })?;
+        Ok(Encoder { start_ns: log_start_ns(run), tasks, events, events_seq: 0, buf: Vec::with_capacity(4096) })
+    }
+
+    /// The log time of nominal time 0.
+    pub fn start_ns(&self) -> u64 {
+        self.start_ns
+    }
+
+    /// The name of task `task` (index in the layout).
+    pub fn task_name(&self, task: usize) -> Option<&str> {
+        self.tasks.get(task).map(|t| t.name.as_str())
+    }
+
+    /// Writes one tick: every block's outputs (and its scene, when due), then the task's timing.
+    pub fn tick<S: MessageSink<Channel = C>>(&mut self, sink: &mut S, s: &Sample) -> Result<(), S::Error> {
+        let t = self.start_ns + s.info.t_ns;
+        let Some(task) = self.tasks.get_mut(s.task) else { return Ok(()) };
+        let buf = &mut self.buf;
+        for b in &mut task.blocks {
+            push_block(buf, &b.ports, &s.data);
+            let seq = b.seq;
+            b.seq = seq.wrapping_add(1);
+            sink.write(b.channel, seq, t, buf)?;
+            if let Some(scene) = b.scene.as_mut() {
+                scene.tick(sink, &b.ports, &s.data, b.seq, t)?;
+            }
+        }
+        buf.clear();
+        buf.extend_from_slice(b"{\"tick\":");
+        json::push_u64(buf, s.info.tick);
+        buf.extend_from_slice(b",\"t_ns\":");
+        json::push_u64(buf, s.info.t_ns);
+        buf.extend_from_slice(b",\"lateness_ns\":");
+        json::push_u64(buf, s.info.lateness_ns);
+        buf.extend_from_slice(b",\"exec_ns\":");
+        json::push_u64(buf, s.info.exec_ns);
+        buf.extend_from_slice(b",\"overruns\":");
+        json::push_u64(buf, s.info.overruns);
+        buf.extend_from_slice(b",\"dropped\":");
+        json::push_u64(buf, s.dropped);
+        buf.push(b'}');
+        let seq = task.timing_seq;
+        task.timing_seq = seq.wrapping_add(1);
+        sink.write(task.timing, seq, t, buf)
+    }
+
+    /// Writes one event of task `task` (a name) at nominal time `t_ns`.
+    pub fn event<S: MessageSink<Channel = C>>(
+        &mut self,
+        sink: &mut S,
+        t_ns: u64,
+        task: &str,
+        text: &str,
+    ) -> Result<(), S::Error> {
+        let buf = &mut self.buf;
+        buf.clear();
+        buf.extend_from_slice(b"{\"task\":");
+        json::push_str(buf, task);
+        buf.extend_from_slice(b",\"text\":");
+        json::push_str(buf, text);
+        buf.push(b'}');
+        let seq = self.events_seq;
+        self.events_seq = seq.wrapping_add(1);
+        sink.write(self.events, seq, self.start_ns + t_ns, buf)
+    }
+}
+
+/// Writes one block's message into `buf` (cleared first): `{"port":value,...}` from the raw
+/// bits of a sample. A scalar real that is not finite is left out (JSON has no NaN; json.rs).
+pub(super) fn push_block(buf: &mut Vec<u8>, ports: &[PortEnc], data: &[u64]) {
+    buf.clear();
+    buf.push(b'{');
+    let mut first = true;
+    for p in ports {
+        let bits = p.bits(data);
+        if p.ty == SignalType::Real && !bits.first().is_some_and(|b| f64::from_bits(*b).is_finite()) {
+            continue;
+        }
+        if !first {
+            buf.push(b',');
+        }
+        first = false;
+        buf.extend_from_slice(&p.key);
+        json::push_bits(buf, p.ty, bits);
+    }
+    buf.push(b'}');
+}

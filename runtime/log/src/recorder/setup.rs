@@ -1,0 +1,76 @@
+//! The MCAP file before the first tick: opening it (header written), then, when the run's
+//! layout arrives, the records that make a log self-contained: `rexy.run` (mode, start, tick),
+//! `rexy.diagram` (path and TOML), every loaded file as an attachment and `rexy.files` naming
+//! them. And the writer as a [`MessageSink`], through which the encoder announces the channels.
+
+use super::messages::{ChannelDef, MessageSink};
+use super::{META_DIAGRAM, META_FILES, META_RUN};
+use crate::error::LogError;
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Attachment, Compression, McapError, WriteOptions, Writer};
+use rexy_runtime::record::RunLayout;
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+pub(super) type McapWriter = Writer<BufWriter<File>>;
+
+/// Creates the file and writes the MCAP header: zstd chunks of 1 MiB, compressed on the
+/// writing thread.
+pub(super) fn open(path: &Path) -> Result<McapWriter, LogError> {
+    let file = File::create(path).map_err(|source| LogError::Io { path: path.to_path_buf(), source })?;
+    WriteOptions::new()
+        .compression(Some(Compression::Zstd))
+        .compression_threads(0)
+        .compression_level(1)
+        .chunk_size(Some(1024 * 1024))
+        .library(concat!("rexy-log ", env!("CARGO_PKG_VERSION")))
+        .create(BufWriter::with_capacity(1 << 16, file))
+        .map_err(|source| LogError::Mcap { path: path.to_path_buf(), source })
+}
+
+/// Writes the run's mode and clock, the diagram, and every loaded file. `start_ns`: the log
+/// time of nominal time 0 (attachments are stamped with it).
+pub(super) fn write_run(w: &mut McapWriter, run: &RunLayout, start_ns: u64) -> Result<(), McapError> {
+    let mut meta = BTreeMap::new();
+    meta.insert("mode".to_string(), run.mode.name().to_string());
+    meta.insert("start_ns".to_string(), start_ns.to_string());
+    meta.insert("tick_ns".to_string(), run.tick_ns.to_string());
+    meta.insert("rexy_log_version".to_string(), env!("CARGO_PKG_VERSION").to_string());
+    w.write_metadata(&Metadata { name: META_RUN.into(), metadata: meta })?;
+    let mut diagram = BTreeMap::new();
+    diagram.insert("path".to_string(), run.diagram_path.display().to_string());
+    diagram.insert("toml".to_string(), run.diagram_toml.clone());
+    w.write_metadata(&Metadata { name: META_DIAGRAM.into(), metadata: diagram })?;
+    let mut files = BTreeMap::new();
+    for f in &run.files {
+        files.insert(f.name.clone(), f.path.display().to_string());
+        let media = if f.name.to_ascii_lowercase().ends_with(".csv") { "text/csv" } else { "application/octet-stream" };
+        w.attach(&Attachment {
+            log_time: start_ns,
+            create_time: start_ns,
+            name: f.name.clone(),
+            media_type: media.into(),
+            data: Cow::Borrowed(&f.contents),
+        })?;
+    }
+    w.write_metadata(&Metadata { name: META_FILES.into(), metadata: files })
+}
+
+impl MessageSink for McapWriter {
+    type Channel = u16;
+    type Error = McapError;
+
+    /// A schema of the same name, encoding and text is written once (the writer keeps them).
+    fn add_channel(&mut self, def: &ChannelDef<'_>) -> Result<u16, McapError> {
+        let schema = self.add_schema(def.schema_name, "jsonschema", def.schema)?;
+        Writer::add_channel(self, schema, def.topic, "json", &BTreeMap::new())
+    }
+
+    fn write(&mut self, channel: u16, sequence: u32, log_time_ns: u64, data: &[u8]) -> Result<(), McapError> {
+        let header = MessageHeader { channel_id: channel, sequence, log_time: log_time_ns, publish_time: log_time_ns };
+        self.write_to_known_channel(&header, data)
+    }
+}

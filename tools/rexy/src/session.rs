@@ -1,0 +1,146 @@
+//! One run, from loading to the finished log: the sequence `rexy run` and `rexy replay rerun`
+//! share. [`Session::run`] loads the diagram (a file with its files from disk, or the TOML a
+//! log stored, with `--set` changes, and the files recorded in it), opens the sinks (the MCAP
+//! log of `--log`), runs in simulated or real time, and finishes every sink. [`rerun`] is a
+//! session from a log into a new log, then the bit-for-bit comparison of the two.
+//!
+//! Errors that are the user's (a diagram that does not load, a log path that cannot be
+//! written) are [`Invalid`](crate::Invalid) (exit 2), reported before anything runs.
+
+use crate::{invalid, invalid_err};
+use rexy_log::reader::LogFile;
+use rexy_log::replay::{Difference, ParamSet, ReplayError, apply_sets, compare, log_duration};
+use rexy_log::{LogOptions, McapRecorder};
+use rexy_runtime::Registry;
+use rexy_runtime::diagram::{Plan, load_file, load_str};
+use rexy_runtime::exec::{RunOptions, run_realtime, run_sim_observed};
+use rexy_runtime::record::RunRecorder;
+use rexy_runtime::stats::RunStats;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// Where the diagram comes from.
+#[derive(Clone, Copy)]
+pub enum Source<'a> {
+    /// A diagram file; the files its blocks load are read from disk.
+    File(&'a Path),
+    /// The diagram stored in a log, with parameters changed by `sets`; the files its blocks
+    /// load are the ones recorded in the log.
+    Log { log: &'a LogFile, sets: &'a [ParamSet] },
+}
+
+/// What the caller sees of a session while it runs (printing, a progress bar).
+pub trait Observer {
+    /// The diagram is loaded (its warnings are in `plan.warnings`).
+    fn loaded(&mut self, _plan: &Plan) {}
+    /// The sinks are open: the run starts now.
+    fn starting(&mut self, _plan: &Plan) {}
+    /// Simulated time only: the run reached nominal time `t_ns` (about every 1%).
+    fn progress(&mut self, _t_ns: u64) {}
+}
+
+/// An observer that shows nothing.
+impl Observer for () {}
+
+/// One run: what to load, how to run it, where to record it.
+pub struct Session<'a> {
+    pub source: Source<'a>,
+    /// Simulated time (needs `duration_ns`); otherwise real time.
+    pub sim: bool,
+    /// Nominal duration; without it a real-time run goes on until `stop`.
+    pub duration_ns: Option<u64>,
+    /// Real time only: ask for SCHED_FIFO priorities and `mlockall`.
+    pub realtime: bool,
+    /// Record every signal to this MCAP file.
+    pub log: Option<PathBuf>,
+    /// Set to true to stop the run.
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
+/// How long after set-up a real-time run starts: the wall-clock instant of nominal time 0,
+/// which every sink shares, lies this far ahead when the sinks are opened.
+const REALTIME_START_NS: u64 = 50_000_000;
+
+/// Loads the diagram of `source`.
+pub fn load(source: Source<'_>, registry: &Registry) -> anyhow::Result<Plan> {
+    match source {
+        Source::File(path) => load_file(path, registry).map_err(|e| invalid(e.to_string())),
+        Source::Log { log, sets } => {
+            let (path, toml) = log.diagram().map_err(invalid_err)?;
+            let text = apply_sets(&toml, sets).map_err(|e| match e {
+                ReplayError::Invalid(m) => invalid(m),
+                ReplayError::Log(e) => invalid_err(e),
+            })?;
+            load_str(&path, &text, registry, &log.recorded_files())
+                .map_err(|e| invalid(format!("the diagram stored in {} does not load: {e}", log.path.display())))
+        }
+    }
+}
+
+impl Session<'_> {
+    /// Opens every sink the session records to (before the run, so that a bad path is bad
+    /// input, not a failed run).
+    fn open_sinks(&self) -> anyhow::Result<Vec<Box<dyn RunRecorder>>> {
+        let mut sinks: Vec<Box<dyn RunRecorder>> = Vec::new();
+        if let Some(p) = &self.log {
+            sinks.push(Box::new(McapRecorder::create(p, &LogOptions::default()).map_err(invalid_err)?));
+        }
+        Ok(sinks)
+    }
+
+    /// Load, open the sinks, run, finish: the run's statistics.
+    pub fn run(&self, registry: &Registry, observer: &mut dyn Observer) -> anyhow::Result<RunStats> {
+        let plan = load(self.source, registry)?;
+        observer.loaded(&plan);
+        let start_wall_ns = rexy_runtime::exec::clock::wall_ns() + REALTIME_START_NS;
+        let sinks = self.open_sinks()?;
+        let opts = RunOptions {
+            duration_ns: self.duration_ns,
+            stop: self.stop.clone(),
+            realtime: self.realtime,
+            start_wall_ns: (!self.sim).then_some(start_wall_ns),
+        };
+        observer.starting(&plan);
+        let stats = if self.sim {
+            run_sim_observed(plan, &opts, sinks, &mut |t| observer.progress(t))?
+        } else {
+            run_realtime(plan, &opts, sinks)?
+        };
+        Ok(stats)
+    }
+}
+
+/// What a re-run found.
+#[derive(Debug, Clone)]
+pub struct RerunReport {
+    pub duration_ns: u64,
+    /// Messages compared (in the original log).
+    pub messages: u64,
+    pub topics: usize,
+    pub difference: Option<Difference>,
+}
+
+/// Re-runs the diagram stored in `log` (with `sets` applied) in simulated time for the log's
+/// duration, writing the new log to `out`, and compares the two logs bit for bit. Bad input is
+/// [`Invalid`](crate::Invalid); a run that fails is `the re-run failed: ...`.
+pub fn rerun(log: &LogFile, registry: &Registry, sets: &[ParamSet], out: &Path) -> anyhow::Result<RerunReport> {
+    let duration_ns = log_duration(log).map_err(invalid_err)?;
+    if duration_ns == 0 {
+        return Err(invalid(format!("{}: the log holds no messages to compare", log.path.display())));
+    }
+    let session = Session {
+        source: Source::Log { log, sets },
+        sim: true,
+        duration_ns: Some(duration_ns),
+        realtime: false,
+        log: Some(out.to_path_buf()),
+        stop: None,
+    };
+    session
+        .run(registry, &mut ())
+        .map_err(|e| if e.is::<crate::Invalid>() { e } else { e.context("the re-run failed") })?;
+    let new = LogFile::open(out).map_err(invalid_err)?;
+    let (difference, messages, topics) = compare(log, &new, duration_ns).map_err(invalid_err)?;
+    Ok(RerunReport { duration_ns, messages, topics, difference })
+}

@@ -9,7 +9,7 @@ use rexy_log::LogFile;
 use rexy_log::replay::ParamSet;
 use rexy_runtime::param::{ParamDefault, ParamKind, ParamSpec};
 use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, Registry, SignalType, StepCtx};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// y = number of ticks; V = [t, sin t, cos t].
 struct Ramp(f64);
@@ -74,37 +74,34 @@ fn registry() -> Registry {
 
 const DIAGRAM: &str = "[executive]\ntick = 0.001\n\n[[task]]\nname = \"fast\"\nfactor = 1\n\n  [[task.block]]\n  name = \"r\"\n  type = \"RAMP\"\n\n  [[task.block]]\n  name = \"g\"\n  type = \"SCALE\"\n  params = { k = 0.5, file = \"data/numbers.csv\" }\n\n  [[task.link]]\n  from = \"r.y\"\n  to = \"g.u\"\n\n[[task]]\nname = \"slow\"\nfactor = 10\n\n  [[task.block]]\n  name = \"r2\"\n  type = \"RAMP\"\n";
 
-/// Runs the diagram (from a temporary folder holding its file) to `log` in simulated time.
-fn record(dir: &Path, log: &Path) {
-    std::fs::create_dir_all(dir.join("data")).unwrap();
-    std::fs::write(dir.join("data/numbers.csv"), "x\n1\n2\n").unwrap();
-    let diagram = dir.join("d.toml");
+/// In a fresh temporary folder `name`: writes the diagram and its file under `src/`, runs it
+/// through a session to `run.mcap` in simulated time. Returns the folder and the log's path.
+fn recorded(name: &str) -> (PathBuf, PathBuf) {
+    let dir = std::env::temp_dir().join(format!("rexy-session-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let src = dir.join("src");
+    std::fs::create_dir_all(src.join("data")).unwrap();
+    std::fs::write(src.join("data/numbers.csv"), "x\n1\n2\n").unwrap();
+    let diagram = src.join("d.toml");
     std::fs::write(&diagram, DIAGRAM).unwrap();
+    let log = dir.join("run.mcap");
     let session = Session {
         source: Source::File(&diagram),
         sim: true,
         duration_ns: Some(1_500_000_000),
         realtime: false,
-        log: Some(log.to_path_buf()),
+        log: Some(log.clone()),
         stop: None,
     };
     let stats = session.run(&registry(), &mut ()).unwrap();
     assert_eq!(stats.tasks[0].ticks, 1500);
-    assert_eq!(LogFile::open(log).unwrap().files().len(), 1, "the loaded file is attached");
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rexy-session-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    assert_eq!(LogFile::open(&log).unwrap().files().len(), 1, "the loaded file is attached");
+    (dir, log)
 }
 
 #[test]
 fn rerun_without_changes_finds_no_difference_even_without_the_files() {
-    let dir = temp_dir("same");
-    let log_path = dir.join("run.mcap");
-    record(&dir.join("src"), &log_path);
+    let (dir, log_path) = recorded("same");
     // The log alone suffices: the diagram's folder is gone.
     std::fs::remove_dir_all(dir.join("src")).unwrap();
     let log = LogFile::open(&log_path).unwrap();
@@ -119,9 +116,7 @@ fn rerun_without_changes_finds_no_difference_even_without_the_files() {
 
 #[test]
 fn rerun_with_a_changed_parameter_reports_the_first_difference() {
-    let dir = temp_dir("changed");
-    let log_path = dir.join("run.mcap");
-    record(&dir.join("src"), &log_path);
+    let (dir, log_path) = recorded("changed");
     let log = LogFile::open(&log_path).unwrap();
     let sets = [ParamSet::parse("fast.g.k=0.75").unwrap()];
     let report = rerun(&log, &registry(), &sets, &dir.join("changed.mcap")).unwrap();
@@ -135,9 +130,7 @@ fn rerun_with_a_changed_parameter_reports_the_first_difference() {
 
 #[test]
 fn rerun_rejects_a_bad_set_and_a_value_the_block_rejects() {
-    let dir = temp_dir("bad");
-    let log_path = dir.join("run.mcap");
-    record(&dir.join("src"), &log_path);
+    let (dir, log_path) = recorded("bad");
     let log = LogFile::open(&log_path).unwrap();
     let out = dir.join("x.mcap");
     let e = rerun(&log, &registry(), &[ParamSet::parse("fast.nope.k=1").unwrap()], &out).unwrap_err();

@@ -1,8 +1,11 @@
 //! The recorder against its reader: contents, counts, bit-exact values, determinism, drops,
-//! scene messages, unfinished files.
+//! scene messages, unfinished files; and a second sink built from the same parts gets the
+//! messages the log holds.
 
 mod common;
 
+use rexy_log::recorder::messages::{ChannelDef, Encoder, MessageSink};
+use rexy_log::recorder::task::{Ctrl, Samples};
 use rexy_log::{LogError, LogFile, LogOptions, McapRecorder};
 use rexy_runtime::Value;
 use rexy_runtime::record::{RecordError, RunMode, RunRecorder};
@@ -202,4 +205,82 @@ fn not_an_mcap_file_is_a_clear_error() {
     std::fs::write(&path, "hello").unwrap();
     let e = LogFile::open(&path).err().unwrap().to_string();
     assert!(e.contains("not an MCAP file"), "{e}");
+}
+
+/// A sink that keeps every message in memory, as a live view would send them.
+#[derive(Default)]
+struct MemSink {
+    topics: Vec<String>,
+    /// (channel, sequence, log time, bytes)
+    messages: Vec<(usize, u32, u64, Vec<u8>)>,
+}
+
+impl MessageSink for MemSink {
+    type Channel = usize;
+    type Error = std::convert::Infallible;
+    fn add_channel(&mut self, def: &ChannelDef<'_>) -> Result<usize, Self::Error> {
+        self.topics.push(def.topic.to_string());
+        Ok(self.topics.len() - 1)
+    }
+    fn write(&mut self, channel: usize, sequence: u32, t: u64, data: &[u8]) -> Result<(), Self::Error> {
+        self.messages.push((channel, sequence, t, data.to_vec()));
+        Ok(())
+    }
+}
+
+/// The seam a live view builds on: its own samples and task recorders, its own thread, its own
+/// sink, and the very messages the log holds (topics, log times, bytes), scene included.
+#[test]
+fn another_sink_gets_the_messages_of_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.mcap");
+    let layout = common::layout(&[("fast", 1_000_000, 3), ("slow", 10_000_000, 1)], true, RunMode::Realtime);
+    // Pools larger than the test: the real-time log drops nothing however slow the machine.
+    let mut rec = McapRecorder::create(&path, &LogOptions { buffer_s: 10.0, ..LogOptions::default() }).unwrap();
+    let mut log_trs = rec.start(&layout).unwrap();
+    // The second sink: enough samples for the whole test (it is drained afterwards).
+    let samples = Samples::new(&layout, |_| 4096);
+    let (ctrl, _rx) = std::sync::mpsc::channel::<Ctrl>();
+    let mut live_trs = samples.task_recorders(false, &ctrl);
+    let mut signals: Vec<Vec<Value>> = layout.tasks.iter().map(common::signals).collect();
+    for k in 0..2000u64 {
+        common::fill(&mut signals[0], k);
+        let info = common::tick(k, 1_000_000);
+        log_trs[0].record(&info, &signals[0]);
+        live_trs[0].record(&info, &signals[0]);
+        if k % 10 == 0 {
+            common::fill(&mut signals[1], k / 10);
+            let info = common::tick(k / 10, 10_000_000);
+            log_trs[1].record(&info, &signals[1]);
+            live_trs[1].record(&info, &signals[1]);
+        }
+    }
+    drop((log_trs, live_trs));
+    rec.finish(&RunStats::default()).unwrap();
+
+    let mut sink = MemSink::default();
+    let mut enc = Encoder::new(&layout, LogOptions::default().scene_period_ns, &mut sink).unwrap();
+    while let Some(s) = samples.pop() {
+        enc.tick(&mut sink, &s).unwrap();
+        samples.recycle(s);
+    }
+    let mut live: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    for (c, _, t, data) in &sink.messages {
+        live.entry(sink.topics[*c].clone()).or_default().push((*t, data.clone()));
+    }
+    let log = LogFile::open(&path).unwrap();
+    let mut logged: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    log.for_each_message(|m| {
+        logged.entry(m.topic.to_string()).or_default().push((m.log_time, m.data.to_vec()));
+        Ok(())
+    })
+    .unwrap();
+    logged.remove("/rexy/events");
+    assert!(logged.contains_key("/fast/b0/scene") && logged.contains_key("/slow/b0/tf/b0_link2"));
+    assert_eq!(live.keys().collect::<Vec<_>>(), logged.keys().collect::<Vec<_>>());
+    for (topic, msgs) in &logged {
+        assert_eq!(live[topic].len(), msgs.len(), "{topic}");
+        assert!(live[topic] == *msgs, "{topic}: the live messages differ from the log's");
+    }
+    assert!(logged["/fast/b1"][0].0 >= 1_700_000_000_000_000_000, "log times are wall-clock times");
 }

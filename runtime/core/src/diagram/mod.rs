@@ -1,4 +1,4 @@
-//! Diagrams: the TOML format ([`format`]), validation and building ([`build`]), execution
+//! Diagrams: the TOML format ([`format`](mod@format)), validation and building ([`build`]), execution
 //! order ([`order`]), and the built [`Plan`] the executive runs.
 
 use crate::block::{Block, BlockSpec, LoadedFile};

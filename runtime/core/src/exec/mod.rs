@@ -1,4 +1,4 @@
-//! The executive: runs a [`Plan`](crate::diagram::Plan) in real time ([`realtime`]: one thread
+//! The executive: runs a [`Plan`] in real time ([`realtime`]: one thread
 //! per task on an absolute-deadline grid) or in simulated time ([`sim`]: all tasks interleaved
 //! in virtual time, deterministic). Both step tasks through [`task::TaskRunner`], and both give
 //! every recorder of the run the same [`RunLayout`] before the first tick and the same
@@ -29,8 +29,9 @@ pub struct RunOptions {
     pub stop: Option<Arc<AtomicBool>>,
     /// Real time only: ask for SCHED_FIFO priorities and `mlockall`.
     pub realtime: bool,
-    /// Real time only: the wall-clock instant (ns since the Unix epoch) of nominal time 0, so
-    /// that a recorder can stamp ticks with it. In the past or `None`: start right away.
+    /// The wall-clock instant (ns since the Unix epoch) of nominal time 0, given to every
+    /// recorder in the run's layout. Real time starts its grids there (right away if it has
+    /// passed; `None`: 2 ms from now); simulated time only reports it (`None`: now).
     pub start_wall_ns: Option<u64>,
 }
 

@@ -225,7 +225,7 @@ fn copy_value(dst: &mut [u64], v: Option<&Value>, ty: SignalType) {
     }
 }
 
-/// Restores a `Value` in place from the raw bits [`copy_value`] wrote (same type and size).
+/// Restores a `Value` in place from the raw bits a task recorder copied (same type and size).
 pub fn restore_value(v: &mut Value, data: &[u64]) {
     match v {
         Value::Bool(b) => *b = data.first().copied().unwrap_or(0) != 0,

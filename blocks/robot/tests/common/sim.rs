@@ -6,8 +6,7 @@
 use rexy_runtime::block::DiskFiles;
 use rexy_runtime::diagram::load_str;
 use rexy_runtime::exec::{RunOptions, run_sim};
-use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
-use rexy_runtime::stats::RunStats;
+use rexy_runtime::record::{RecordError, RunLayout, RunRecorder, TaskLayout, TaskRecorder, TickInfo};
 use rexy_runtime::{Registry, Value};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -51,21 +50,21 @@ struct TaskRec {
 }
 
 impl RunRecorder for Recorder {
-    fn task_recorder(&mut self, layout: &TaskLayout) -> Box<dyn TaskRecorder> {
-        let blocks = layout
-            .blocks
-            .iter()
-            .filter(|b| self.blocks.contains(&b.name))
-            .map(|b| {
-                let ports =
-                    b.outputs.iter().enumerate().map(|(i, (n, _))| (n.to_string(), b.first_signal + i)).collect();
-                (b.name.to_string(), ports)
-            })
-            .collect();
-        Box::new(TaskRec { blocks, traces: self.traces.clone() })
-    }
-    fn finish(&mut self, _stats: &RunStats) -> Result<(), String> {
-        Ok(())
+    fn start(&mut self, run: &RunLayout) -> Result<Vec<Box<dyn TaskRecorder>>, RecordError> {
+        let task_recorder = |layout: &TaskLayout| -> Box<dyn TaskRecorder> {
+            let blocks = layout
+                .blocks
+                .iter()
+                .filter(|b| self.blocks.contains(&b.name))
+                .map(|b| {
+                    let ports =
+                        b.outputs.iter().enumerate().map(|(i, (n, _))| (n.to_string(), b.first_signal + i)).collect();
+                    (b.name.to_string(), ports)
+                })
+                .collect();
+            Box::new(TaskRec { blocks, traces: self.traces.clone() })
+        };
+        Ok(run.tasks.iter().map(task_recorder).collect())
     }
 }
 
@@ -100,7 +99,7 @@ pub fn run(diagram: &str, sets: &[&str], blocks: &[&str], seconds: f64) -> HashM
     let traces: Traces = Arc::default();
     let opts = RunOptions { duration_ns: Some((seconds * 1e9).round() as u64), ..RunOptions::default() };
     let rec = Recorder { blocks: blocks.iter().map(|b| b.to_string()).collect(), traces: traces.clone() };
-    run_sim(plan, &opts, Some(Box::new(rec))).unwrap();
+    run_sim(plan, &opts, vec![Box::new(rec)]).unwrap();
     let out = Arc::try_unwrap(traces).unwrap().into_inner().unwrap();
     for b in blocks {
         assert!(out.contains_key(*b), "{diagram}: no block `{b}`");

@@ -1,75 +1,55 @@
 //! The `JOG` block: the paper's ports and parameters around [`crate::jog`]. `init` reads the
-//! robot files (through [`InitCtx::read_file`], so they are logged), sizes the ports and
-//! builds the fixed-size core; `step` copies inputs in, steps the core, copies outputs out.
+//! robot files ([`crate::model::load_robot`], through [`InitCtx::read_file`], so they are
+//! logged), sizes the ports and builds the fixed-size core; `step` copies inputs in, steps the
+//! core, copies outputs out. The ports are declared once with [`ports!`]: their handles
+//! ([`Q_INIT`], ..., [`MANIP`]) are what `step` and the scene read and write.
 
 use crate::jog::{AnyJog, JogInput, JogMode, JogParams};
-use crate::model::{self, Robot};
+use crate::model::{self, Robot, load_robot};
 use crate::userframe::UserFrame;
 use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx};
+use rexy_runtime::port::{Matrix, Out};
+use rexy_runtime::{
+    Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx, ports,
+};
 
-pub(crate) mod port {
-    // Inputs.
-    pub const Q_INIT: usize = 0;
-    pub const DX: usize = 1;
-    pub const ENABLE: usize = 2;
-    pub const RESET: usize = 3;
-    pub const CRIT_W: usize = 4;
-    pub const CRIT_DW: usize = 5;
-    pub const INT_STOP: usize = 6;
-    pub const P: usize = 7;
-    // Outputs.
-    pub const Q: usize = 0;
-    pub const DQ: usize = 1;
-    pub const X: usize = 2;
-    pub const SING_STOP: usize = 3;
-    pub const LIMIT_STOP: usize = 4;
-    pub const FACTOR_SING: usize = 5;
-    pub const T_EB: usize = 6;
-    pub const DHPAR: usize = 7;
-    pub const COMP: usize = 8;
-    pub const LIMITS: usize = 9;
-    pub const IE: usize = 10;
-    pub const STATUS: usize = 11;
-    pub const JOINT: usize = 12;
-    pub const FACTOR: usize = 13;
-    pub const MANIP: usize = 14;
+ports! {
+    /// JOG's inputs, the paper's names.
+    pub inputs INPUTS {
+        Q_INIT: Vector = PortSpec::vector("Q_init", "numOfJoints", "initial joint positions for the integration (taken at the first step and while RESET)").unit("rad | m"),
+        DX: Vector = PortSpec::vector("dX", "6", "end-effector jogging velocity in the JOGmode frame (vx vy vz wx wy wz; the first numOfCtrDoFs entries are used)").unit("m/s, rad/s"),
+        ENABLE: Bool = PortSpec::boolean("ENABLE", "enable the motion; false holds Q with dQ = 0").default(PortDefault::Bool(true)),
+        RESET: Bool = PortSpec::boolean("RESET", "reset: Q = Q_init, dQ = 0, singularity latch cleared"),
+        CRIT_W: Real = PortSpec::real("critFcn_W", "value of the objective w (from critFcn; checked for finiteness when optimize)"),
+        CRIT_DW: Vector = PortSpec::vector("critFcn_dW_dQ", "numOfJoints", "gradient dw/dQ projected into the null space when optimize (eq. 8)"),
+        INT_STOP: Bool = PortSpec::boolean("intStop", "stop integrating Q (dQ is still computed; for testing)"),
+        P: Matrix = PortSpec::matrix("P", "6x6", "JOGmode 3 (user-defined): maps the base-frame twist to the controlled rates, J = P J_e^b"),
+    }
+    /// JOG's outputs, the paper's names.
+    pub outputs OUTPUTS {
+        Q: Vector = PortSpec::vector("Q", "numOfJoints", "demanded joint positions (integrated dQ)").unit("rad | m"),
+        DQ: Vector = PortSpec::vector("dQ", "numOfJoints", "demanded joint velocities").unit("rad/s | m/s"),
+        X: Vector = PortSpec::vector("X", "6", "end-effector pose at Q: x, y, z, gamma, beta, alpha (R = Rz Ry Rx)").unit("m, rad"),
+        SING_STOP: Bool = PortSpec::boolean(
+            "singularityStop",
+            "true while the motion is stopped near a singularity (k_s < factor_min and not leaving)",
+        ),
+        LIMIT_STOP: Vector = PortSpec::vector("jointsLimitStop", "numOfJoints", "per joint: +1 blocked at qmax, -1 blocked at qmin, 0 free"),
+        FACTOR_SING: Real = PortSpec::real("factor_singularity", "k_s = min(1, min_i dqmax_i / |dq_i|) for the commanded motion (eq. 11)"),
+        T_EB: Matrix = PortSpec::matrix("T_eb", "4x4", "end-effector pose T_e^b at Q"),
+        DHPAR: Matrix = PortSpec::matrix("DHpar", "numOfJoints x 5", "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)"),
+        COMP: Matrix = PortSpec::matrix("baseEndEffComp", "2 x 6", "rows base, endEff: x, y, z, gamma, beta, alpha"),
+        LIMITS: Matrix = PortSpec::matrix("jointsLimits", "numOfJoints x 3", "qmin, qmax, dqmax per joint (+-inf without a limits file)"),
+        IE: Int = PortSpec::int("iE", "error code: 0 none, 1 dX, 2 Q_init, 3 P, 4 critFcn input not finite, 5 numerical failure"),
+        STATUS: Int = PortSpec::int(
+            "iStatus",
+            "0 ok, 1 velocity-limited, 2 singularity approached, 3 singularity stop, 4 leaving a singularity, 5 joint-limit stop, 6 joint lands on its limit, 7 disabled/reset, 8 input fault",
+        ),
+        JOINT: Int = PortSpec::int("iJoint", "1-based joint that limits or stops the motion (0 none)"),
+        FACTOR: Real = PortSpec::real("factor", "overall factor applied to dX this sample (0 when stopped)"),
+        MANIP: Real = PortSpec::real("manipulability", "sqrt(det(J J^T)) of the controlled Jacobian"),
+    }
 }
-
-const INPUTS: &[PortSpec] = &[
-    PortSpec::vector("Q_init", "numOfJoints", "initial joint positions for the integration (taken at the first step and while RESET)").unit("rad | m"),
-    PortSpec::vector("dX", "6", "end-effector jogging velocity in the JOGmode frame (vx vy vz wx wy wz; the first numOfCtrDoFs entries are used)").unit("m/s, rad/s"),
-    PortSpec::boolean("ENABLE", "enable the motion; false holds Q with dQ = 0").default(PortDefault::Bool(true)),
-    PortSpec::boolean("RESET", "reset: Q = Q_init, dQ = 0, singularity latch cleared"),
-    PortSpec::real("critFcn_W", "value of the objective w (from critFcn; checked for finiteness when optimize)"),
-    PortSpec::vector("critFcn_dW_dQ", "numOfJoints", "gradient dw/dQ projected into the null space when optimize (eq. 8)"),
-    PortSpec::boolean("intStop", "stop integrating Q (dQ is still computed; for testing)"),
-    PortSpec::matrix("P", "6x6", "JOGmode 3 (user-defined): maps the base-frame twist to the controlled rates, J = P J_e^b"),
-];
-
-const OUTPUTS: &[PortSpec] = &[
-    PortSpec::vector("Q", "numOfJoints", "demanded joint positions (integrated dQ)").unit("rad | m"),
-    PortSpec::vector("dQ", "numOfJoints", "demanded joint velocities").unit("rad/s | m/s"),
-    PortSpec::vector("X", "6", "end-effector pose at Q: x, y, z, gamma, beta, alpha (R = Rz Ry Rx)").unit("m, rad"),
-    PortSpec::boolean(
-        "singularityStop",
-        "true while the motion is stopped near a singularity (k_s < factor_min and not leaving)",
-    ),
-    PortSpec::vector("jointsLimitStop", "numOfJoints", "per joint: +1 blocked at qmax, -1 blocked at qmin, 0 free"),
-    PortSpec::real("factor_singularity", "k_s = min(1, min_i dqmax_i / |dq_i|) for the commanded motion (eq. 11)"),
-    PortSpec::matrix("T_eb", "4x4", "end-effector pose T_e^b at Q"),
-    PortSpec::matrix("DHpar", "numOfJoints x 5", "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)"),
-    PortSpec::matrix("baseEndEffComp", "2 x 6", "rows base, endEff: x, y, z, gamma, beta, alpha"),
-    PortSpec::matrix("jointsLimits", "numOfJoints x 3", "qmin, qmax, dqmax per joint (+-inf without a limits file)"),
-    PortSpec::int("iE", "error code: 0 none, 1 dX, 2 Q_init, 3 P, 4 critFcn input not finite, 5 numerical failure"),
-    PortSpec::int(
-        "iStatus",
-        "0 ok, 1 velocity-limited, 2 singularity approached, 3 singularity stop, 4 leaving a singularity, 5 joint-limit stop, 6 joint lands on its limit, 7 disabled/reset, 8 input fault",
-    ),
-    PortSpec::int("iJoint", "1-based joint that limits or stops the motion (0 none)"),
-    PortSpec::real("factor", "overall factor applied to dX this sample (0 when stopped)"),
-    PortSpec::real("manipulability", "sqrt(det(J J^T)) of the controlled Jacobian"),
-];
 
 const PARAMS: &[ParamSpec] = &[
     ParamSpec::new("numOfJoints", K::Int, D::Required, "number of robot joints (1..9)").min(1.0).max(9.0),
@@ -181,37 +161,6 @@ stops the motion, sets iE and keeps the last good Q; no output is ever NaN.",
     params: PARAMS,
 };
 
-/// Loads the robot that a JOG or critFcn block's parameters name.
-pub(crate) fn load_robot(ctx: &mut InitCtx<'_>) -> Result<Robot, InitError> {
-    let n = ctx.int("numOfJoints");
-    let n = usize::try_from(n)
-        .ok()
-        .filter(|n| (1..=model::MAX_JOINTS).contains(n))
-        .ok_or_else(|| InitError::param("numOfJoints", "must be 1..9"))?;
-    let file = ctx
-        .read_file("DHpar_CSVfile")?
-        .ok_or_else(|| InitError::param("DHpar_CSVfile", "a DH table file is required"))?;
-    let dh = model::parse_dh(&file.path, &text(&file)?, Some(n))?;
-    let comp = match ctx.read_file("baseEndEffComp_CSVfile")? {
-        Some(f) => model::parse_comp(&f.path, &text(&f)?)?,
-        None => model::Compensation::default(),
-    };
-    let limits = match ctx.read_file("jointsLimit")? {
-        Some(f) => Some(model::parse_limits(&f.path, &text(&f)?, Some(n))?),
-        None => None,
-    };
-    Ok(Robot { dh, comp, limits })
-}
-
-fn text(f: &rexy_runtime::block::LoadedFile) -> Result<String, InitError> {
-    String::from_utf8(f.contents.clone()).map_err(|e| InitError::File {
-        path: f.path.clone(),
-        line: 0,
-        col: 0,
-        msg: format!("not UTF-8 text: {e}"),
-    })
-}
-
 /// Static tables (DH, compensation, limits) as row-major rows.
 /// DH rows, compensation rows, limit rows.
 pub(crate) type Tables = (Vec<[f64; 5]>, [[f64; 6]; 2], Vec<[f64; 3]>);
@@ -234,9 +183,9 @@ pub(crate) fn tables(robot: &Robot, dq_max: f64) -> Tables {
 }
 
 /// Writes row-major `rows` into a matrix output (column-major storage).
-fn write_rows<const C: usize>(io: &mut Io<'_>, port: usize, rows: &[[f64; C]]) {
+fn write_rows<const C: usize>(io: &mut Io<'_>, port: Out<Matrix>, rows: &[[f64; C]]) {
     let n = rows.len();
-    let dst = io.vector_mut(port);
+    let dst = io.out_mut(port);
     if dst.len() != n * C {
         return;
     }
@@ -342,52 +291,52 @@ impl Block for Jog {
         let core =
             AnyJog::new(&robot, params).ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
         let (dh, comp, limits) = tables(&robot, params.dq_max);
-        ctx.set_input_type("Q_init", SignalType::Vector(n));
-        ctx.set_input_type("dX", SignalType::Vector(6));
-        ctx.set_input_type("critFcn_dW_dQ", SignalType::Vector(n));
-        ctx.set_input_type("P", SignalType::Matrix(6, 6));
-        ctx.set_output_type("Q", SignalType::Vector(n));
-        ctx.set_output_type("dQ", SignalType::Vector(n));
-        ctx.set_output_type("X", SignalType::Vector(6));
-        ctx.set_output_type("jointsLimitStop", SignalType::Vector(n));
-        ctx.set_output_type("T_eb", SignalType::Matrix(4, 4));
-        ctx.set_output_type("DHpar", SignalType::Matrix(n, 5));
-        ctx.set_output_type("baseEndEffComp", SignalType::Matrix(2, 6));
-        ctx.set_output_type("jointsLimits", SignalType::Matrix(n, 3));
+        ctx.set_input_type(Q_INIT, SignalType::Vector(n));
+        ctx.set_input_type(DX, SignalType::Vector(6));
+        ctx.set_input_type(CRIT_DW, SignalType::Vector(n));
+        ctx.set_input_type(P, SignalType::Matrix(6, 6));
+        ctx.set_output_type(Q, SignalType::Vector(n));
+        ctx.set_output_type(DQ, SignalType::Vector(n));
+        ctx.set_output_type(X, SignalType::Vector(6));
+        ctx.set_output_type(LIMIT_STOP, SignalType::Vector(n));
+        ctx.set_output_type(T_EB, SignalType::Matrix(4, 4));
+        ctx.set_output_type(DHPAR, SignalType::Matrix(n, 5));
+        ctx.set_output_type(COMP, SignalType::Matrix(2, 6));
+        ctx.set_output_type(LIMITS, SignalType::Matrix(n, 3));
         Ok(Jog { core, dh, comp, limits, tables_written: false })
     }
 
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
         {
             let inp = JogInput {
-                q_init: io.vector(port::Q_INIT),
-                dx: io.vector(port::DX),
-                enable: io.boolean(port::ENABLE),
-                reset: io.boolean(port::RESET),
-                critfcn_w: io.real(port::CRIT_W),
-                dw_dq: io.vector(port::CRIT_DW),
-                int_stop: io.boolean(port::INT_STOP),
-                p: io.vector(port::P),
+                q_init: io.get(Q_INIT),
+                dx: io.get(DX),
+                enable: io.get(ENABLE),
+                reset: io.get(RESET),
+                critfcn_w: io.get(CRIT_W),
+                dw_dq: io.get(CRIT_DW),
+                int_stop: io.get(INT_STOP),
+                p: io.get(P),
             };
             self.core.step(&inp, ctx.period_s);
         }
         let o = self.core.out();
-        io.set_vector(port::Q, o.q);
-        io.set_vector(port::DQ, o.dq);
-        io.set_vector(port::X, o.x);
-        io.set_bool(port::SING_STOP, o.singularity_stop);
-        io.set_vector(port::LIMIT_STOP, o.joints_limit_stop);
-        io.set_real(port::FACTOR_SING, o.factor_singularity);
-        io.set_vector(port::T_EB, o.t_eb.to_matrix().as_slice());
-        io.set_int(port::IE, o.ie);
-        io.set_int(port::STATUS, o.status as i64);
-        io.set_int(port::JOINT, o.joint as i64);
-        io.set_real(port::FACTOR, o.factor);
-        io.set_real(port::MANIP, o.manipulability);
+        io.set(Q, o.q);
+        io.set(DQ, o.dq);
+        io.set(X, o.x);
+        io.set(SING_STOP, o.singularity_stop);
+        io.set(LIMIT_STOP, o.joints_limit_stop);
+        io.set(FACTOR_SING, o.factor_singularity);
+        io.set(T_EB, o.t_eb.to_matrix().as_slice());
+        io.set(IE, o.ie);
+        io.set(STATUS, o.status as i64);
+        io.set(JOINT, o.joint as i64);
+        io.set(FACTOR, o.factor);
+        io.set(MANIP, o.manipulability);
         if !self.tables_written {
-            write_rows(io, port::DHPAR, &self.dh);
-            write_rows(io, port::COMP, &self.comp);
-            write_rows(io, port::LIMITS, &self.limits);
+            write_rows(io, DHPAR, &self.dh);
+            write_rows(io, COMP, &self.comp);
+            write_rows(io, LIMITS, &self.limits);
             self.tables_written = true;
         }
     }

@@ -11,12 +11,13 @@
 //! It runs in a slow task; JOG reads `critFcn_W` and `critFcn_dW_dQ` through the executive's
 //! Outport/Inport hand-off. Nothing in `step` allocates.
 
-use crate::block::load_robot;
 use crate::kin::{AnyKin, Frame};
-use crate::model::MAX_JOINTS;
+use crate::model::{MAX_JOINTS, load_robot};
 use nalgebra::Vector3;
 use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx};
+use rexy_runtime::{
+    Block, BlockSpec, InitCtx, InitError, Io, ParamSpec, PortDefault, PortSpec, SignalType, StepCtx, ports,
+};
 
 /// Smallest clearance used in the obstacle objective (m): keeps `w` finite at contact.
 pub const C_MIN: f64 = 1e-3;
@@ -25,29 +26,32 @@ pub const FD_STEP: f64 = 1e-6;
 /// Columns of `obstacleDef` before the per-link weights.
 pub const OBSTACLE_COLS: usize = 7;
 
-const INPUTS: &[PortSpec] = &[
-    PortSpec::vector("Q", "numOfJoints", "joint positions (from JOG's Q)").unit("rad | m"),
-    PortSpec::real("limitAvoidance_gain", "gain of the joint-limit objective").default(PortDefault::Real(1.0)),
-    PortSpec::real("ObstacleAvoidance_gain", "gain of the obstacle objective").default(PortDefault::Real(1.0)),
-    PortSpec::vector(
-        "jointsLimitWeight",
-        "numOfJoints",
-        "weight c_i of each joint in eq. (10); all zero (unconnected) means all 1",
-    ),
-    PortSpec::matrix(
-        "obstacleDef",
-        "numOfObstacles x (8 + numOfJoints)",
-        "one row per cylinder: axis point x y z, axis direction x y z, diameter, then one weight per link (numOfJoints + 1 links: base-joint1, ..., jointn-tool)",
-    ),
-];
-
-const OUTPUTS: &[PortSpec] = &[
-    PortSpec::real("critFcn_W", "objective w = g_l w_l + g_o w_o"),
-    PortSpec::vector("critFcn_dW_dQ", "numOfJoints", "gradient dw/dQ"),
-    PortSpec::real("minClearance", "smallest link clearance to a cylinder surface (inf without obstacles)").unit("m"),
-    PortSpec::matrix("obstacles", "numOfObstacles x (8 + numOfJoints)", "obstacleDef as used (for the 3-D scene)"),
-    PortSpec::int("iE", "0 ok, 1 a non-finite input (outputs hold their last good values)"),
-];
+ports! {
+    /// critFcn's inputs, the paper's names.
+    pub inputs INPUTS {
+        Q: Vector = PortSpec::vector("Q", "numOfJoints", "joint positions (from JOG's Q)").unit("rad | m"),
+        LIMIT_GAIN: Real = PortSpec::real("limitAvoidance_gain", "gain of the joint-limit objective").default(PortDefault::Real(1.0)),
+        OBSTACLE_GAIN: Real = PortSpec::real("ObstacleAvoidance_gain", "gain of the obstacle objective").default(PortDefault::Real(1.0)),
+        LIMIT_WEIGHT: Vector = PortSpec::vector(
+            "jointsLimitWeight",
+            "numOfJoints",
+            "weight c_i of each joint in eq. (10); all zero (unconnected) means all 1",
+        ),
+        OBSTACLE_DEF: Matrix = PortSpec::matrix(
+            "obstacleDef",
+            "numOfObstacles x (8 + numOfJoints)",
+            "one row per cylinder: axis point x y z, axis direction x y z, diameter, then one weight per link (numOfJoints + 1 links: base-joint1, ..., jointn-tool)",
+        ),
+    }
+    /// critFcn's outputs.
+    pub outputs OUTPUTS {
+        W: Real = PortSpec::real("critFcn_W", "objective w = g_l w_l + g_o w_o"),
+        DW_DQ: Vector = PortSpec::vector("critFcn_dW_dQ", "numOfJoints", "gradient dw/dQ"),
+        MIN_CLEARANCE: Real = PortSpec::real("minClearance", "smallest link clearance to a cylinder surface (inf without obstacles)").unit("m"),
+        OBSTACLES: Matrix = PortSpec::matrix("obstacles", "numOfObstacles x (8 + numOfJoints)", "obstacleDef as used (for the 3-D scene)"),
+        IE: Int = PortSpec::int("iE", "0 ok, 1 a non-finite input (outputs hold their last good values)"),
+    }
+}
 
 const PARAMS: &[ParamSpec] = &[
     ParamSpec::new("numOfJoints", K::Int, D::Required, "number of robot joints (1..9)").min(1.0).max(9.0),
@@ -173,11 +177,11 @@ impl Block for CritFcn {
             }
         }
         let cols = OBSTACLE_COLS + n + 1;
-        ctx.set_input_type("Q", SignalType::Vector(n));
-        ctx.set_input_type("jointsLimitWeight", SignalType::Vector(n));
-        ctx.set_input_type("obstacleDef", SignalType::Matrix(obstacles, cols));
-        ctx.set_output_type("critFcn_dW_dQ", SignalType::Vector(n));
-        ctx.set_output_type("obstacles", SignalType::Matrix(obstacles, cols));
+        ctx.set_input_type(Q, SignalType::Vector(n));
+        ctx.set_input_type(LIMIT_WEIGHT, SignalType::Vector(n));
+        ctx.set_input_type(OBSTACLE_DEF, SignalType::Matrix(obstacles, cols));
+        ctx.set_output_type(DW_DQ, SignalType::Vector(n));
+        ctx.set_output_type(OBSTACLES, SignalType::Matrix(obstacles, cols));
         Ok(CritFcn {
             kin,
             n,
@@ -194,9 +198,9 @@ impl Block for CritFcn {
     }
 
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        let (gl, go) = (io.real(1), io.real(2));
+        let (gl, go) = (io.get(LIMIT_GAIN), io.get(OBSTACLE_GAIN));
         let ok = {
-            let (q_in, weights, def) = (io.vector(0), io.vector(3), io.vector(4));
+            let (q_in, weights, def) = (io.get(Q), io.get(LIMIT_WEIGHT), io.get(OBSTACLE_DEF));
             let finite = q_in.len() == self.n
                 && q_in.iter().chain(weights).chain(def).all(|v| v.is_finite())
                 && gl.is_finite()
@@ -205,15 +209,15 @@ impl Block for CritFcn {
         };
         if ok {
             // Keep a copy of obstacleDef for the scene (scratch sized at init).
-            let def = io.vector(4);
+            let def = io.get(OBSTACLE_DEF);
             let k = def.len().min(self.def.len());
             self.def[..k].copy_from_slice(&def[..k]);
         }
-        io.set_int(4, if ok { 0 } else { 1 });
-        io.set_real(0, self.w);
-        io.set_vector(1, &self.grad);
-        io.set_real(2, self.min_clear);
-        io.set_vector(3, &self.def);
+        io.set(IE, if ok { 0 } else { 1 });
+        io.set(W, self.w);
+        io.set(DW_DQ, &self.grad);
+        io.set(MIN_CLEARANCE, self.min_clear);
+        io.set(OBSTACLES, &self.def);
     }
 }
 

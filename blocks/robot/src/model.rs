@@ -1,42 +1,24 @@
 //! The robot model as the user writes it: DH table, base/end-effector compensation and joint
-//! limits, each parsed from the CSV formats that `interface.md` fixes, with errors that name
-//! `file:line:col`.
+//! limits, each parsed from the CSV formats that `interface.md` fixes (through the runtime's
+//! table reader, [`rexy_runtime::table`]), with errors that name `file:line:col`; and
+//! [`load_robot`], which reads the files a JOG or critFcn block's parameters name.
 //!
 //! Columns are found by their header names, in any order; `#` starts a comment line; blank
 //! cells take the column's default where it has one. Everything here runs at load time and may
 //! allocate; the hot path uses [`crate::kin`], built from a [`Robot`].
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use std::fmt;
-use std::path::{Path, PathBuf};
+use rexy_runtime::block::LoadedFile;
+use rexy_runtime::error::FileError;
+use rexy_runtime::table::{Record, Table};
+use rexy_runtime::{InitCtx, InitError};
+use std::path::Path;
 
 /// The largest joint count the fixed-size kinematics support.
 pub const MAX_JOINTS: usize = 9;
 
 /// A malformed robot file. Displays as `FILE:LINE:COL: message` (line/col 0 = unknown).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub struct ModelError {
-    pub path: PathBuf,
-    pub line: usize,
-    pub col: usize,
-    pub msg: String,
-}
-
-impl fmt::Display for ModelError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match (self.line, self.col) {
-            (0, _) => write!(f, "{}: {}", self.path.display(), self.msg),
-            (l, 0) => write!(f, "{}:{l}: {}", self.path.display(), self.msg),
-            (l, c) => write!(f, "{}:{l}:{c}: {}", self.path.display(), self.msg),
-        }
-    }
-}
-
-impl From<ModelError> for rexy_runtime::InitError {
-    fn from(e: ModelError) -> Self {
-        rexy_runtime::InitError::File { path: e.path, line: e.line, col: e.col, msg: e.msg }
-    }
-}
+pub type ModelError = FileError;
 
 /// Revolute (`R`) or prismatic (`P`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -121,111 +103,44 @@ impl Robot {
     }
 }
 
-/// A parsed CSV table: header names and, per record, its 1-based line and its cells with the
-/// 1-based column where each starts.
-struct Table<'a> {
+/// A robot file's table: the rows that hold a value (rows of empty cells are skipped).
+struct RobotTable<'a> {
     path: &'a Path,
     header_line: usize,
     header: Vec<String>,
-    rows: Vec<(usize, Vec<(String, usize)>)>,
+    rows: Vec<Record>,
 }
 
 fn err(path: &Path, line: usize, col: usize, msg: impl Into<String>) -> ModelError {
-    ModelError { path: path.to_path_buf(), line, col, msg: msg.into() }
+    FileError::new(path, line, col, msg)
 }
 
-/// 1-based line of byte offset `pos`.
-fn line_of(text: &str, pos: usize) -> usize {
-    text.as_bytes()[..pos.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
-}
-
-/// The 1-based line of the first line at or after byte `pos` that is neither blank nor a
-/// comment.
-fn record_line(text: &str, pos: usize) -> usize {
-    let mut line = line_of(text, pos);
-    for l in text.lines().skip(line - 1) {
-        let t = l.trim();
-        if !t.is_empty() && !l.starts_with('#') {
-            break;
-        }
-        line += 1;
-    }
-    line
-}
-
-fn read_table<'a>(path: &'a Path, text: &str) -> Result<Table<'a>, ModelError> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .comment(Some(b'#'))
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let mut header: Option<(usize, Vec<String>)> = None;
-    let mut rows = Vec::new();
-    for rec in rdr.records() {
-        let rec = rec.map_err(|e| {
-            let line = e.position().map_or(0, |p| line_of(text, p.byte() as usize));
-            err(path, line, 0, format!("not a valid CSV record: {e}"))
-        })?;
-        // The reader's position is where it started reading, before the comment and blank
-        // lines it skipped: step over those to the record's own line.
-        let line = rec.position().map_or(0, |p| record_line(text, p.byte() as usize));
-        if rec.iter().all(|c| c.is_empty()) {
-            continue;
-        }
-        // Column of each cell: its byte offset within the raw line, found by searching the
-        // line text in order (cells are trimmed, so search from the previous cell's end).
-        let raw = text.lines().nth(line.saturating_sub(1)).unwrap_or("");
-        let mut from = 0;
-        let cells: Vec<(String, usize)> = rec
-            .iter()
-            .map(|c| {
-                let at = raw.get(from..).and_then(|r| r.find(c)).map_or(from, |p| from + p);
-                from = at + c.len();
-                (c.to_string(), raw.get(..at).map_or(0, |s| s.chars().count()) + 1)
-            })
-            .collect();
-        match &header {
-            None => {
-                // A column named twice would be ambiguous: which one holds the value?
-                for (k, (name, at)) in cells.iter().enumerate() {
-                    if cells[..k].iter().any(|(other, _)| other == name) {
-                        return Err(err(
-                            path,
-                            line,
-                            *at,
-                            format!("column `{name}` appears twice in the header: rename or remove one"),
-                        ));
-                    }
-                }
-                header = Some((line, cells.into_iter().map(|(c, _)| c).collect()))
-            }
-            Some((_, names)) => {
-                // More cells than header names: a shifted or extra value, never silently dropped.
-                if let Some((cell, at)) =
-                    cells.get(names.len()).filter(|_| cells[names.len()..].iter().any(|(c, _)| !c.is_empty()))
-                {
-                    return Err(err(
-                        path,
-                        line,
-                        *at,
-                        format!(
-                            "`{cell}`: this row has {} cells but the header names {} columns ({}): remove the extra cells or name the column",
-                            cells.len(),
-                            names.len(),
-                            names.join(", ")
-                        ),
-                    ));
-                }
-                rows.push((line, cells))
-            }
+fn read_table<'a>(path: &'a Path, text: &str) -> Result<RobotTable<'a>, ModelError> {
+    let Table { header, mut rows } = Table::read(path, text.as_bytes())?;
+    rows.retain(|r| r.cells().any(|c| !c.is_empty()));
+    let names: Vec<String> = header.cells().map(str::to_string).collect();
+    let n = names.len();
+    for row in &rows {
+        // More cells than header names: a shifted or extra value, never silently dropped.
+        if row.len() > n && row.cells().skip(n).any(|c| !c.is_empty()) {
+            let (line, col) = row.pos(n);
+            return Err(err(
+                path,
+                line,
+                col,
+                format!(
+                    "`{}`: this row has {} cells but the header names {n} columns ({}): remove the extra cells or name the column",
+                    row.cell(n),
+                    row.len(),
+                    names.join(", ")
+                ),
+            ));
         }
     }
-    let (header_line, header) = header.ok_or_else(|| err(path, 0, 0, "the file is empty: a header row is required"))?;
-    Ok(Table { path, header_line, header, rows })
+    Ok(RobotTable { path, header_line: header.line(), header: names, rows })
 }
 
-impl Table<'_> {
+impl RobotTable<'_> {
     fn col(&self, name: &str) -> Option<usize> {
         self.header.iter().position(|h| h == name)
     }
@@ -240,24 +155,15 @@ impl Table<'_> {
         })
     }
     /// The cell's text (empty if the row is short) and its column number.
-    fn cell<'r>(&self, row: &'r [(String, usize)], col: usize) -> (&'r str, usize) {
-        match row.get(col) {
-            Some((c, at)) => (c.as_str(), *at),
-            None => ("", row.last().map_or(1, |(c, at)| at + c.chars().count())),
-        }
+    fn cell<'r>(&self, row: &'r Record, col: usize) -> (&'r str, usize) {
+        (row.cell(col), row.col(col))
     }
-    fn number(
-        &self,
-        line: usize,
-        row: &[(String, usize)],
-        col: Option<usize>,
-        name: &str,
-        default: Option<f64>,
-    ) -> Result<f64, ModelError> {
+    fn number(&self, row: &Record, col: Option<usize>, name: &str, default: Option<f64>) -> Result<f64, ModelError> {
         let Some(col) = col else {
             return default.ok_or_else(|| err(self.path, self.header_line, 0, format!("missing column `{name}`")));
         };
         let (text, at) = self.cell(row, col);
+        let line = row.line();
         if text.is_empty() {
             return default.ok_or_else(|| {
                 err(self.path, line, at, format!("empty cell in column `{name}`: a number is required"))
@@ -281,7 +187,8 @@ pub fn parse_dh(path: &Path, text: &str, expected: Option<usize>) -> Result<Vec<
     let (cd, ca, cal) = (t.require("d", what)?, t.require("a", what)?, t.require("alpha", what)?);
     let (cth, cty, cj) = (t.col("theta"), t.col("type"), t.col("joint"));
     let mut out = Vec::with_capacity(t.rows.len());
-    for (line, row) in &t.rows {
+    for row in &t.rows {
+        let line = row.line();
         let kind = match cty.map(|c| t.cell(row, c)) {
             None | Some(("", _)) => JointType::Revolute,
             Some((s, _)) if s.eq_ignore_ascii_case("R") => JointType::Revolute,
@@ -289,7 +196,7 @@ pub fn parse_dh(path: &Path, text: &str, expected: Option<usize>) -> Result<Vec<
             Some((s, at)) => {
                 return Err(err(
                     path,
-                    *line,
+                    line,
                     at,
                     format!("joint type `{s}` is neither `R` (revolute) nor `P` (prismatic)"),
                 ));
@@ -297,10 +204,10 @@ pub fn parse_dh(path: &Path, text: &str, expected: Option<usize>) -> Result<Vec<
         };
         let label = cj.map(|c| t.cell(row, c).0.to_string()).filter(|s| !s.is_empty());
         out.push(DhRow {
-            d: t.number(*line, row, Some(cd), "d", None)?,
-            a: t.number(*line, row, Some(ca), "a", None)?,
-            alpha: t.number(*line, row, Some(cal), "alpha", None)?,
-            theta: t.number(*line, row, cth, "theta", Some(0.0))?,
+            d: t.number(row, Some(cd), "d", None)?,
+            a: t.number(row, Some(ca), "a", None)?,
+            alpha: t.number(row, Some(cal), "alpha", None)?,
+            theta: t.number(row, cth, "theta", Some(0.0))?,
             kind,
             label: label.unwrap_or_else(|| format!("joint_{}", out.len() + 1)),
         });
@@ -315,10 +222,16 @@ pub fn parse_dh(path: &Path, text: &str, expected: Option<usize>) -> Result<Vec<
     Ok(out)
 }
 
-fn check_count(path: &Path, t: &Table<'_>, got: usize, expected: Option<usize>, what: &str) -> Result<(), ModelError> {
+fn check_count(
+    path: &Path,
+    t: &RobotTable<'_>,
+    got: usize,
+    expected: Option<usize>,
+    what: &str,
+) -> Result<(), ModelError> {
     match expected {
         Some(n) if n != got => {
-            let line = t.rows.get(n).map_or(0, |r| r.0);
+            let line = t.rows.get(n).map_or(0, Record::line);
             Err(err(path, line, 0, format!("{got} {what}, but numOfJoints is {n}: give one row per joint")))
         }
         _ => Ok(()),
@@ -338,31 +251,32 @@ pub fn parse_comp(path: &Path, text: &str) -> Result<Compensation, ModelError> {
     let names = ["x", "y", "z", "gamma", "beta", "alpha"];
     let mut comp = Compensation::default();
     let mut seen: [Option<usize>; 2] = [None, None];
-    for (line, row) in &t.rows {
+    for row in &t.rows {
+        let line = row.line();
         let (frame, at) = t.cell(row, cf);
         let slot = match frame {
             "base" => Some(0),
             "endEff" => Some(1),
             _ => None,
         };
-        if let Some(first) = slot.and_then(|k| seen[k].replace(*line)) {
+        if let Some(first) = slot.and_then(|k| seen[k].replace(line)) {
             return Err(err(
                 path,
-                *line,
+                line,
                 at,
                 format!("frame `{frame}` is given twice (first on line {first}): keep one row"),
             ));
         }
         let mut v = [0.0; 6];
         for (k, c) in cols.iter().enumerate() {
-            v[k] = t.number(*line, row, *c, names[k], Some(0.0))?;
+            v[k] = t.number(row, *c, names[k], Some(0.0))?;
         }
         let pose = Pose { xyz: [v[0], v[1], v[2]], zyx: [v[3], v[4], v[5]] };
         match frame {
             "base" => comp.base = pose,
             "endEff" => comp.end_eff = pose,
             other => {
-                return Err(err(path, *line, at, format!("frame `{other}` is neither `base` nor `endEff`")));
+                return Err(err(path, line, at, format!("frame `{other}` is neither `base` nor `endEff`")));
             }
         }
     }
@@ -376,21 +290,22 @@ pub fn parse_limits(path: &Path, text: &str, expected: Option<usize>) -> Result<
     let (cmin, cmax) = (t.require("qmin", what)?, t.require("qmax", what)?);
     let (cj, cdq) = (t.col("joint"), t.col("dqmax"));
     let mut out = Vec::with_capacity(t.rows.len());
-    for (line, row) in &t.rows {
-        let qmin = t.number(*line, row, Some(cmin), "qmin", None)?;
-        let qmax = t.number(*line, row, Some(cmax), "qmax", None)?;
+    for row in &t.rows {
+        let line = row.line();
+        let qmin = t.number(row, Some(cmin), "qmin", None)?;
+        let qmax = t.number(row, Some(cmax), "qmax", None)?;
         if qmin >= qmax {
             let at = t.cell(row, cmin).1;
-            return Err(err(path, *line, at, format!("qmin ({qmin}) must be less than qmax ({qmax})")));
+            return Err(err(path, line, at, format!("qmin ({qmin}) must be less than qmax ({qmax})")));
         }
         let dqmax = match cdq.map(|c| t.cell(row, c)) {
             None | Some(("", _)) => None,
             Some(_) => {
-                let v = t.number(*line, row, cdq, "dqmax", None)?;
+                let v = t.number(row, cdq, "dqmax", None)?;
                 if v <= 0.0 {
                     return Err(err(
                         path,
-                        *line,
+                        line,
                         t.cell(row, cdq.unwrap_or(0)).1,
                         format!("dqmax ({v}) must be positive"),
                     ));
@@ -403,6 +318,34 @@ pub fn parse_limits(path: &Path, text: &str, expected: Option<usize>) -> Result<
     }
     check_count(path, &t, out.len(), expected, "limit rows")?;
     Ok(out)
+}
+
+/// Loads the robot that a JOG or critFcn block's parameters name (`numOfJoints`,
+/// `DHpar_CSVfile`, `baseEndEffComp_CSVfile`, `jointsLimit`), reading the files through
+/// [`InitCtx::read_file`] so that they go into the log.
+pub fn load_robot(ctx: &mut InitCtx<'_>) -> Result<Robot, InitError> {
+    let n = ctx.int("numOfJoints");
+    let n = usize::try_from(n)
+        .ok()
+        .filter(|n| (1..=MAX_JOINTS).contains(n))
+        .ok_or_else(|| InitError::param("numOfJoints", "must be 1..9"))?;
+    let file = ctx
+        .read_file("DHpar_CSVfile")?
+        .ok_or_else(|| InitError::param("DHpar_CSVfile", "a DH table file is required"))?;
+    let dh = parse_dh(&file.path, text(&file)?, Some(n))?;
+    let comp = match ctx.read_file("baseEndEffComp_CSVfile")? {
+        Some(f) => parse_comp(&f.path, text(&f)?)?,
+        None => Compensation::default(),
+    };
+    let limits = match ctx.read_file("jointsLimit")? {
+        Some(f) => Some(parse_limits(&f.path, text(&f)?, Some(n))?),
+        None => None,
+    };
+    Ok(Robot { dh, comp, limits })
+}
+
+fn text(f: &LoadedFile) -> Result<&str, ModelError> {
+    std::str::from_utf8(&f.contents).map_err(|e| err(&f.path, 0, 0, format!("not UTF-8 text: {e}")))
 }
 
 /// Reads and parses the three files of a robot from disk.

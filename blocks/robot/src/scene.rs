@@ -44,9 +44,9 @@ pub fn robot_from_tables(dh: &nalgebra::DMatrix<f64>, comp: &nalgebra::DMatrix<f
 
 /// JOG's scene: `world -> base -> joint_1 -> ... -> joint_n -> tool`, each frame in its parent.
 pub fn jog_scene(_block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
-    use crate::block::port;
+    use crate::block::{COMP, DHPAR, Q};
     let (Some(Value::Vector(q)), Some(Value::Matrix(dh)), Some(Value::Matrix(comp))) =
-        (outputs.get(port::Q), outputs.get(port::DHPAR), outputs.get(port::COMP))
+        (outputs.get(Q.index()), outputs.get(DHPAR.index()), outputs.get(COMP.index()))
     else {
         return;
     };
@@ -73,7 +73,7 @@ pub fn jog_scene(_block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
 
 /// critFcn's scene: one cylinder per `obstacles` row, in `world`.
 pub fn critfcn_scene(block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
-    let Some(Value::Matrix(def)) = outputs.get(3) else {
+    let Some(Value::Matrix(def)) = outputs.get(crate::critfcn::OBSTACLES.index()) else {
         return;
     };
     if def.ncols() < crate::critfcn::OBSTACLE_COLS {

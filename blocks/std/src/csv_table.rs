@@ -8,9 +8,11 @@
 
 use crate::util::{numbered_bool_ports, numbered_real_ports};
 use nalgebra::DMatrix;
+use rexy_runtime::block::LoadedFile;
+use rexy_runtime::table::TableReader;
 use rexy_runtime::{
     Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortDefault, PortSpec, SignalType,
-    StepCtx,
+    StepCtx, ports,
 };
 use std::path::{Path, PathBuf};
 
@@ -22,13 +24,31 @@ pub struct Table {
     pub names: Vec<String>,
     /// Line of the header row (1-based).
     pub header_line: usize,
-    /// Data rows, each with `names.len()` values.
-    pub rows: Vec<Vec<f64>>,
+    /// The data rows' values, row after row, `names.len()` values each (one buffer, so that a
+    /// long table costs no allocation per row).
+    pub values: Vec<f64>,
     /// Line of each data row (1-based).
     pub lines: Vec<usize>,
 }
 
 impl Table {
+    /// Number of data rows.
+    pub fn len(&self) -> usize {
+        self.lines.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.lines.is_empty()
+    }
+    /// Data row `k`'s values (empty past the last row).
+    pub fn row(&self, k: usize) -> &[f64] {
+        let n = self.names.len();
+        self.values.get(k * n..(k + 1) * n).unwrap_or(&[])
+    }
+    /// The data rows' values, in file order.
+    pub fn rows(&self) -> impl ExactSizeIterator<Item = &[f64]> {
+        self.values.chunks_exact(self.names.len().max(1))
+    }
+
     /// Index of column `name`.
     pub fn column(&self, name: &str) -> Option<usize> {
         self.names.iter().position(|n| n == name)
@@ -39,142 +59,79 @@ impl Table {
     }
 }
 
-/// 1-based character column where field `field` (0-based) starts on line `line` of `text`
-/// (quotes respected, leading blanks skipped); the end of the line if there are fewer fields.
-fn field_col(text: &str, line: usize, field: usize) -> usize {
-    let Some(l) = text.lines().nth(line.saturating_sub(1)) else { return 0 };
-    let mut commas = 0;
-    let mut quoted = false;
-    let mut start = if field == 0 { Some(0) } else { None };
-    for (i, c) in l.chars().enumerate() {
-        if let Some(s) = start {
-            if i >= s && c != ' ' && c != '\t' {
-                return i + 1;
-            }
-            continue;
-        }
-        match c {
-            '"' => quoted = !quoted,
-            ',' if !quoted => {
-                commas += 1;
-                if commas == field {
-                    start = Some(i + 1);
-                }
-            }
-            _ => {}
-        }
-    }
-    l.chars().count() + 1
-}
-
 /// Parses a numeric value: a finite number, or `true`/`false`/`on`/`off` (1 and 0).
 fn parse_value(s: &str) -> Result<f64, String> {
-    match s.to_ascii_lowercase().as_str() {
-        "true" | "on" => return Ok(1.0),
-        "false" | "off" => return Ok(0.0),
-        "" => return Err("empty field: write a number".into()),
-        _ => {}
-    }
+    // Numbers first: no flag word parses as one, and this is the path of almost every cell.
     match s.parse::<f64>() {
-        Ok(x) if x.is_finite() => Ok(x),
-        Ok(_) => Err(format!("`{s}` is not a finite number")),
-        Err(_) => Err(format!("`{s}` is not a number (write e.g. `0.25`, `-1e-3`, or true/false for a flag)")),
+        Ok(x) if x.is_finite() => return Ok(x),
+        Ok(_) => return Err(format!("`{s}` is not a finite number")),
+        Err(_) => {}
+    }
+    let word = |w: &str| s.eq_ignore_ascii_case(w);
+    if word("true") || word("on") {
+        Ok(1.0)
+    } else if word("false") || word("off") {
+        Ok(0.0)
+    } else if s.is_empty() {
+        Err("empty field: write a number".into())
+    } else {
+        Err(format!("`{s}` is not a number (write e.g. `0.25`, `-1e-3`, or true/false for a flag)"))
     }
 }
 
-/// Parses a CSV table: the first non-comment row holds the column names; a line whose first
-/// non-blank character is `#` is a comment; blank lines are skipped; fields are trimmed
-/// (quotes allowed, but a record is one line); every data row must have one number per column.
+/// Parses a CSV table with [`TableReader`]: the first non-comment row holds the column names;
+/// a line whose first non-blank character is `#` is a comment; blank lines are skipped; fields
+/// are trimmed (quotes allowed); every data row must have one number per column.
 pub fn parse(path: &Path, bytes: &[u8]) -> Result<Table, InitError> {
-    let err = |line: usize, col: usize, msg: String| InitError::File { path: path.to_path_buf(), line, col, msg };
-    let text = std::str::from_utf8(bytes).map_err(|e| {
-        let before = &bytes[..e.valid_up_to()];
-        let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-        let col = before.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
-        err(line, col, "the file is not valid UTF-8 text".into())
-    })?;
-    // A byte-order mark (spreadsheets write one) is not part of the first column's name.
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut builder = csv::ReaderBuilder::new();
-    builder.has_headers(false).trim(csv::Trim::All).flexible(true);
-    let mut table =
-        Table { path: path.to_path_buf(), names: Vec::new(), header_line: 0, rows: Vec::new(), lines: Vec::new() };
-    // One record per physical line, so that line numbers are exact (the csv crate's own
-    // positions do not count comment lines).
-    for (idx, raw) in text.lines().enumerate() {
-        let line = idx + 1;
-        let trimmed = raw.trim();
-        if trimmed.is_empty() || trimmed.starts_with('#') {
-            continue;
-        }
-        let record = match builder.from_reader(raw.as_bytes()).records().next() {
-            Some(Ok(r)) => r,
-            Some(Err(e)) => return Err(err(line, 0, format!("cannot read this CSV row: {e}"))),
-            None => continue,
-        };
-        if table.header_line == 0 {
-            table.header_line = line;
-            for (i, name) in record.iter().enumerate() {
-                if name.is_empty() {
-                    return Err(err(
-                        line,
-                        field_col(text, line, i),
-                        format!("column {} has no name in the header row", i + 1),
-                    ));
-                }
-                if table.names.iter().any(|n| n == name) {
-                    return Err(err(
-                        line,
-                        field_col(text, line, i),
-                        format!("column name `{name}` appears twice in the header row"),
-                    ));
-                }
-                table.names.push(name.to_string());
-            }
-            continue;
-        }
-        let n = table.names.len();
-        if record.len() != n {
+    let err = |(line, col): (usize, usize), msg: String| InitError::File { path: path.to_path_buf(), line, col, msg };
+    let mut rd = TableReader::new(path, bytes)?;
+    let header = rd.header();
+    if let Some(i) = header.cells().position(str::is_empty) {
+        return Err(err(header.pos(i), format!("column {} has no name in the header row", i + 1)));
+    }
+    let names: Vec<String> = header.cells().map(str::to_string).collect();
+    let header_line = header.line();
+    let n = names.len();
+    let mut table = Table { path: path.to_path_buf(), names, header_line, values: Vec::new(), lines: Vec::new() };
+    while let Some(rec) = rd.next_row() {
+        if rec.len() != n {
             return Err(err(
-                line,
-                field_col(text, line, record.len().min(n)),
+                rec.pos(rec.len().min(n)),
                 format!(
-                    "this row has {} fields but the header (line {}) names {n} columns: give one value per column",
-                    record.len(),
-                    table.header_line
+                    "this row has {} fields but the header (line {header_line}) names {n} columns: give one value per column",
+                    rec.len(),
                 ),
             ));
         }
-        let mut row = Vec::with_capacity(n);
-        for (i, field) in record.iter().enumerate() {
-            let x = parse_value(field)
-                .map_err(|m| err(line, field_col(text, line, i), format!("column `{}`: {m}", table.names[i])))?;
-            row.push(x);
+        for (i, field) in rec.cells().enumerate() {
+            let x = parse_value(field).map_err(|m| err(rec.pos(i), format!("column `{}`: {m}", table.names[i])))?;
+            table.values.push(x);
         }
-        table.rows.push(row);
-        table.lines.push(line);
+        table.lines.push(rec.line());
     }
-    if table.header_line == 0 {
-        return Err(err(
-            0,
-            0,
-            "the file has no header row: the first line that is not a `#` comment must name the columns".into(),
-        ));
-    }
-    if table.rows.is_empty() {
-        return Err(err(table.header_line, 0, "the table has a header but no data rows".into()));
+    if table.is_empty() {
+        return Err(err((header_line, 0), "the table has a header but no data rows".into()));
     }
     Ok(table)
 }
 
+/// Where cell `col` of data row `row` of a table that [`parse`] accepted is: for an error
+/// found after parsing (reads the file again up to that row).
+fn cell_pos(path: &Path, bytes: &[u8], row: usize, col: usize) -> (usize, usize) {
+    let Ok(mut rd) = TableReader::new(path, bytes) else { return (0, 0) };
+    for _ in 0..row {
+        rd.next_row();
+    }
+    rd.next_row().map_or((0, 0), |r| r.pos(col))
+}
+
 /// Reads and parses the table named by the `File` parameter `param`.
-fn load(ctx: &mut InitCtx<'_>, param: &str) -> Result<(Table, String), InitError> {
+fn load(ctx: &mut InitCtx<'_>, param: &str) -> Result<(Table, LoadedFile), InitError> {
     let file = ctx
         .read_file(param)?
         .ok_or_else(|| InitError::param(param, "name the CSV file, relative to the diagram's folder"))?;
     let table = parse(&file.path, &file.contents)?;
-    let text = String::from_utf8_lossy(&file.contents).into_owned();
-    Ok((table, text))
+    Ok((table, file))
 }
 
 /// Column names listed in a comma-separated parameter, each resolved to its index.
@@ -203,12 +160,16 @@ pub struct CsvTab {
     written: bool,
 }
 
+impl CsvTab {
+    ports! { outputs OUTPUTS { Y_MAT: Matrix = PortSpec::matrix("yMat", "rows x len(cols)", "the table") } }
+}
+
 static CSVTAB_SPEC: BlockSpec = BlockSpec {
     name: "CSVTAB",
     summary: "CSV table as a matrix (rexy's): yMat = the table's rows and chosen columns.",
     doc: CSVTAB_DOC,
     inputs: &[],
-    outputs: &[PortSpec::matrix("yMat", "rows x len(cols)", "the table")],
+    outputs: CsvTab::OUTPUTS,
     params: &[
         ParamSpec::new("filename", ParamKind::File, ParamDefault::Required, "the CSV file"),
         ParamSpec::new(
@@ -243,8 +204,8 @@ impl Block for CsvTab {
         if cols.is_empty() {
             cols = (0..table.names.len()).collect();
         }
-        let mat = DMatrix::from_fn(table.rows.len(), cols.len(), |r, c| table.rows[r][cols[c]]);
-        ctx.set_output_type("yMat", SignalType::Matrix(mat.nrows(), mat.ncols()));
+        let mat = DMatrix::from_fn(table.len(), cols.len(), |r, c| table.row(r)[cols[c]]);
+        ctx.set_output_type(Self::Y_MAT, SignalType::Matrix(mat.nrows(), mat.ncols()));
         Ok(CsvTab { mat, written: false })
     }
     fn reset(&mut self) {
@@ -252,8 +213,9 @@ impl Block for CsvTab {
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
         if !self.written {
-            if let Some(m) = io.matrix_mut(0).filter(|m| m.shape() == self.mat.shape()) {
-                m.copy_from(&self.mat);
+            let m = io.out_mut(Self::Y_MAT);
+            if m.len() == self.mat.len() {
+                m.copy_from_slice(self.mat.as_slice());
             }
             self.written = true;
         }
@@ -293,28 +255,23 @@ pub struct CsvPlay {
     cursor: usize,
 }
 
-static CSVPLAY_OUT: [PortSpec; 1 + SCALAR_OUTPUTS + FLAG_OUTPUTS + 3] = {
-    let y = numbered_real_ports!("y", "column ", " of `cols` (0 if there are fewer)", 1 2 3 4 5 6 7 8);
-    let b = numbered_bool_ports!("B", "flag column ", " of `bcols`: value != 0 (off if there are fewer)", 1 2 3 4);
-    [
-        PortSpec::vector("yVec", "len(cols)", "the chosen columns at the current table time"),
-        y[0],
-        y[1],
-        y[2],
-        y[3],
-        y[4],
-        y[5],
-        y[6],
-        y[7],
-        b[0],
-        b[1],
-        b[2],
-        b[3],
-        PortSpec::real("tp", "table time used on this tick").unit("s"),
-        PortSpec::int("irow", "index (from 0) of the last row at or before tp; -1 before the first row"),
-        PortSpec::boolean("END", "the last row has been reached (never with LOOP)"),
-    ]
-};
+impl CsvPlay {
+    ports! {
+        inputs INPUTS {
+            RUN: Bool = PortSpec::boolean("RUN", "advance the table time (on) or pause (off)").default(PortDefault::Bool(true)),
+            R1: Bool = PortSpec::boolean("R1", "restart: table time 0"),
+        }
+        outputs OUTPUTS {
+            Y_VEC: Vector = PortSpec::vector("yVec", "len(cols)", "the chosen columns at the current table time"),
+            Y: [Real; SCALAR_OUTPUTS] = numbered_real_ports!("y", "column ", " of `cols` (0 if there are fewer)", 1 2 3 4 5 6 7 8),
+            B: [Bool; FLAG_OUTPUTS] =
+                numbered_bool_ports!("B", "flag column ", " of `bcols`: value != 0 (off if there are fewer)", 1 2 3 4),
+            TP: Real = PortSpec::real("tp", "table time used on this tick").unit("s"),
+            IROW: Int = PortSpec::int("irow", "index (from 0) of the last row at or before tp; -1 before the first row"),
+            END: Bool = PortSpec::boolean("END", "the last row has been reached (never with LOOP)"),
+        }
+    }
+}
 
 static CSVPLAY_SPEC: BlockSpec = BlockSpec {
     name: "CSVPLAY",
@@ -352,11 +309,8 @@ are separated by commas and trimmed. Every data row has one value per column: a 
 in SI units: **metres, radians, seconds** (rexy never converts units). The path is relative to \
 the diagram's folder; the file's contents are recorded in the log. A malformed file (or times \
 that decrease) stops the load with `FILE:LINE:COL: what is wrong`.",
-    inputs: &[
-        PortSpec::boolean("RUN", "advance the table time (on) or pause (off)").default(PortDefault::Bool(true)),
-        PortSpec::boolean("R1", "restart: table time 0"),
-    ],
-    outputs: &CSVPLAY_OUT,
+    inputs: CsvPlay::INPUTS,
+    outputs: CsvPlay::OUTPUTS,
     params: &[
         ParamSpec::new("filename", ParamKind::File, ParamDefault::Required, "the CSV file"),
         ParamSpec::new("tcol", ParamKind::Str, ParamDefault::Str("t"), "name of the time column (seconds)"),
@@ -388,7 +342,7 @@ impl Block for CsvPlay {
     }
 
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
-        let (table, text) = load(ctx, "filename")?;
+        let (table, file) = load(ctx, "filename")?;
         let tname = ctx.string("tcol").to_string();
         let tcol = table.column(&tname).ok_or_else(|| {
             InitError::param(
@@ -414,31 +368,29 @@ impl Block for CsvPlay {
         if cols.contains(&tcol) {
             return Err(InitError::param("cols", format!("`{tname}` is the time column; it is output as `tp`")));
         }
-        for (k, row) in table.rows.iter().enumerate().skip(1) {
-            if row[tcol] < table.rows[k - 1][tcol] {
-                let line = table.lines[k];
-                return Err(table.error(
-                    line,
-                    field_col(&text, line, tcol),
-                    format!(
-                        "time `{tname}` = {} is before the previous row's {} (line {}): times must not decrease",
-                        row[tcol],
-                        table.rows[k - 1][tcol],
-                        table.lines[k - 1]
-                    ),
-                ));
-            }
+        let times: Vec<f64> = table.rows().map(|r| r[tcol]).collect();
+        if let Some(k) = (1..times.len()).find(|&k| times[k] < times[k - 1]) {
+            return Err(table.error(
+                table.lines[k],
+                cell_pos(&file.path, &file.contents, k, tcol).1,
+                format!(
+                    "time `{tname}` = {} is before the previous row's {} (line {}): times must not decrease",
+                    times[k],
+                    times[k - 1],
+                    table.lines[k - 1]
+                ),
+            ));
         }
         let interp = match ctx.string("interp") {
             "hold" => Interp::Hold,
             "linear" => Interp::Linear,
             other => return Err(InitError::param("interp", format!("`{other}`: use \"hold\" or \"linear\""))),
         };
-        ctx.set_output_type("yVec", SignalType::Vector(cols.len()));
+        ctx.set_output_type(Self::Y_VEC, SignalType::Vector(cols.len()));
         Ok(CsvPlay {
-            times: table.rows.iter().map(|r| r[tcol]).collect(),
-            vals: table.rows.iter().flat_map(|r| cols.iter().map(|&c| r[c])).collect(),
-            flags: table.rows.iter().flat_map(|r| bcols.iter().map(|&c| r[c] != 0.0)).collect(),
+            times,
+            vals: table.rows().flat_map(|r| cols.iter().map(|&c| r[c])).collect(),
+            flags: table.rows().flat_map(|r| bcols.iter().map(|&c| r[c] != 0.0)).collect(),
             ncols: cols.len(),
             nflags: bcols.len(),
             interp,
@@ -457,7 +409,7 @@ impl Block for CsvPlay {
     }
 
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
-        let (run, r1) = (io.boolean(0), io.boolean(1));
+        let (run, r1) = (io.get(Self::RUN), io.get(Self::R1));
         match self.last_t_ns {
             Some(last) if !r1 => {
                 if run {
@@ -502,18 +454,17 @@ impl Block for CsvPlay {
             }
             _ => self.out.copy_from_slice(&self.vals[row(i)]),
         }
-        io.set_vector(0, &self.out);
-        for k in 0..SCALAR_OUTPUTS {
-            io.set_real(1 + k, self.out.get(k).copied().unwrap_or(0.0));
+        io.set(Self::Y_VEC, &self.out);
+        for (k, port) in Self::Y.into_iter().enumerate() {
+            io.set(port, self.out.get(k).copied().unwrap_or(0.0));
         }
-        for k in 0..FLAG_OUTPUTS {
+        for (k, port) in Self::B.into_iter().enumerate() {
             let b = k < self.nflags && self.flags.get(i * self.nflags + k).copied().unwrap_or(false);
-            io.set_bool(1 + SCALAR_OUTPUTS + k, b);
+            io.set(port, b);
         }
-        let base = 1 + SCALAR_OUTPUTS + FLAG_OUTPUTS;
-        io.set_real(base, tp);
-        io.set_int(base + 1, if before { -1 } else { i as i64 });
-        io.set_bool(base + 2, at_end && !self.looped);
+        io.set(Self::TP, tp);
+        io.set(Self::IROW, if before { -1 } else { i as i64 });
+        io.set(Self::END, at_end && !self.looped);
     }
 }
 

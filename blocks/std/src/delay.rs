@@ -5,8 +5,9 @@
 //! ticks.
 
 use crate::util::{MAX_DELAY, MAX_VECTOR};
+use rexy_runtime::port::{In, Out, Vector};
 use rexy_runtime::{
-    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, SignalType, StepCtx,
+    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, SignalType, StepCtx, ports,
 };
 
 // ---------------------------------------------------------------- DEL
@@ -17,6 +18,20 @@ pub struct Del {
     buf: Vec<f64>,
     w: usize,
     count: usize,
+}
+
+impl Del {
+    ports! {
+        inputs INPUTS {
+            U: Real = PortSpec::real("u", "input (latched at the end of the tick)").no_feedthrough(),
+            R1: Bool = PortSpec::boolean("R1", "reset"),
+            Y0: Real = PortSpec::real("y0", "output until n samples exist"),
+        }
+        outputs OUTPUTS {
+            Y: Real = PortSpec::real("y", "u delayed by n ticks"),
+            RDY: Bool = PortSpec::boolean("RDY", "n samples exist"),
+        }
+    }
 }
 
 static DEL_SPEC: BlockSpec = BlockSpec {
@@ -31,12 +46,8 @@ static DEL_SPEC: BlockSpec = BlockSpec {
           `u` has no feedthrough (it is latched after the task's blocks have stepped), so DEL \
           may close a feedback loop. `n` is between 1 and `nmax`; the buffer is allocated \
           once, at load. As REXYGEN's DEL.",
-    inputs: &[
-        PortSpec::real("u", "input (latched at the end of the tick)").no_feedthrough(),
-        PortSpec::boolean("R1", "reset"),
-        PortSpec::real("y0", "output until n samples exist"),
-    ],
-    outputs: &[PortSpec::real("y", "u delayed by n ticks"), PortSpec::boolean("RDY", "n samples exist")],
+    inputs: Del::INPUTS,
+    outputs: Del::OUTPUTS,
     params: &[
         ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(10), "delay in ticks").min(1.0).max(MAX_DELAY as f64),
         ParamSpec::new("nmax", ParamKind::Int, ParamDefault::Int(100), "largest allowed n (buffer capacity)")
@@ -65,20 +76,20 @@ impl Block for Del {
         self.count = 0;
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        if io.boolean(1) {
+        if io.get(Self::R1) {
             self.reset();
         }
         let ready = self.count >= self.buf.len();
-        let y = if ready { self.buf.get(self.w).copied().unwrap_or(f64::NAN) } else { io.real(2) };
-        io.set_real(0, y);
-        io.set_bool(1, ready);
+        let y = if ready { self.buf.get(self.w).copied().unwrap_or(f64::NAN) } else { io.get(Self::Y0) };
+        io.set(Self::Y, y);
+        io.set(Self::RDY, ready);
     }
     fn update(&mut self, _ctx: &StepCtx, io: &Io<'_>) {
-        if io.boolean(1) {
+        if io.get(Self::R1) {
             return;
         }
         if let Some(slot) = self.buf.get_mut(self.w) {
-            *slot = io.real(0);
+            *slot = io.get(Self::U);
         }
         self.w = (self.w + 1) % self.buf.len().max(1);
         self.count = (self.count + 1).min(self.buf.len());
@@ -94,6 +105,15 @@ pub struct Lpbrk {
     last: Vec<f64>,
 }
 
+impl Lpbrk {
+    ports! {
+        inputs INPUTS {
+            U: Vector = PortSpec::vector("u", "n; a real when n = 0", "input (latched at the end of the tick)").no_feedthrough(),
+        }
+        outputs OUTPUTS { Y: Vector = PortSpec::vector("y", "n; a real when n = 0", "the input of the previous tick") }
+    }
+}
+
 /// The `n` parameter of blocks that work on a real (`n = 0`) or a vector of `n` elements.
 pub(crate) const SIZE_PARAM: ParamSpec =
     ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(0), "0: real signals; n >= 1: vectors of n elements")
@@ -102,16 +122,20 @@ pub(crate) const SIZE_PARAM: ParamSpec =
 
 /// Reads `n` and gives `ports` the type it selects: real for 0, `vector[n]` otherwise.
 /// Returns the number of elements (1 for a real).
-pub(crate) fn size_ports(ctx: &mut InitCtx<'_>, inputs: &[&str], outputs: &[&str]) -> Result<usize, InitError> {
+pub(crate) fn size_ports(
+    ctx: &mut InitCtx<'_>,
+    inputs: &[In<Vector>],
+    outputs: &[Out<Vector>],
+) -> Result<usize, InitError> {
     let n = usize::try_from(ctx.int("n"))
         .ok()
         .filter(|&n| n <= MAX_VECTOR)
         .ok_or_else(|| InitError::param("n", format!("must be 0 (real) or a size from 1 to {MAX_VECTOR}")))?;
     let ty = if n == 0 { SignalType::Real } else { SignalType::Vector(n) };
-    for p in inputs {
+    for &p in inputs {
         ctx.set_input_type(p, ty);
     }
-    for p in outputs {
+    for &p in outputs {
         ctx.set_output_type(p, ty);
     }
     Ok(n.max(1))
@@ -131,8 +155,8 @@ static LPBRK_SPEC: BlockSpec = BlockSpec {
           option, which removes the block from the algorithm, does not exist here, and a loop \
           without a delay block is an error at load (the loader names the blocks of the \
           cycle), never broken silently.",
-    inputs: &[PortSpec::vector("u", "n; a real when n = 0", "input (latched at the end of the tick)").no_feedthrough()],
-    outputs: &[PortSpec::vector("y", "n; a real when n = 0", "the input of the previous tick")],
+    inputs: Lpbrk::INPUTS,
+    outputs: Lpbrk::OUTPUTS,
     params: &[
         ParamSpec::new("y0", ParamKind::Real, ParamDefault::Real(0.0), "output (every element) on the first tick"),
         SIZE_PARAM,
@@ -144,7 +168,7 @@ impl Block for Lpbrk {
         &LPBRK_SPEC
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
-        let n = size_ports(ctx, &["u"], &["y"])?;
+        let n = size_ports(ctx, &[Self::U], &[Self::Y])?;
         let y0 = ctx.real("y0");
         Ok(Lpbrk { y0, last: vec![y0; n] })
     }
@@ -152,10 +176,10 @@ impl Block for Lpbrk {
         self.last.fill(self.y0);
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        io.set_vector(0, &self.last);
+        io.set(Self::Y, &self.last);
     }
     fn update(&mut self, _ctx: &StepCtx, io: &Io<'_>) {
-        let u = io.vector(0);
+        let u = io.get(Self::U);
         let n = u.len().min(self.last.len());
         self.last[..n].copy_from_slice(&u[..n]);
     }

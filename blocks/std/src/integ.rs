@@ -4,7 +4,7 @@
 use crate::util::MAX_VECTOR;
 use rexy_runtime::{
     Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortDefault, PortSpec, SignalType,
-    StepCtx,
+    StepCtx, ports,
 };
 
 const DOC: &str = "**INTEG is rexy's name for REXYGEN's INTE** (the controlled integrator; \
@@ -48,24 +48,53 @@ pub type Integ = Inte<false>;
 /// `INTEGV`: the integrator on a vector signal.
 pub type IntegV = Inte<true>;
 
+// INTEGV's ports, whose handles `Inte` uses for both block types: `u`, `y0` and `y` are vectors
+// there and reals in INTEG, where a vector handle reads and writes the real as one element.
+ports! {
+    inputs INTEGV_INPUTS {
+        U: Vector = PortSpec::vector("u", "n", "input signal"),
+        RUN: Bool = PortSpec::boolean("RUN", "integrate (on) or hold (off)").default(PortDefault::Bool(true)),
+        R1: Bool = PortSpec::boolean("R1", "reset: y = y0"),
+        Y0: Vector = PortSpec::vector("y0", "n", "initial value, taken at the start and while R1 = on"),
+        TI: Real = PortSpec::real("ti", "integral time constant Ti (0: plain sum)").unit("s").default(PortDefault::Real(1.0)),
+    }
+    outputs INTEGV_OUTPUTS {
+        Y: Vector = PortSpec::vector("y", "n", "the integral"),
+        Q: Bool = PortSpec::boolean("Q", "integrating on this tick"),
+        LY: Bool = PortSpec::boolean("LY", "some element below ymin (SAT = off) / clamped at ymin (SAT = on)"),
+        HY: Bool = PortSpec::boolean("HY", "some element above ymax (SAT = off) / clamped at ymax (SAT = on)"),
+        E: Bool = PortSpec::boolean("E", "ti is negative, NaN or infinite: y held"),
+    }
+}
+
+const INTEG_INPUTS: &[PortSpec] = &[
+    PortSpec::real("u", "input signal"),
+    PortSpec::boolean("RUN", "integrate (on) or hold (off)").default(PortDefault::Bool(true)),
+    PortSpec::boolean("R1", "reset: y = y0"),
+    PortSpec::real("y0", "initial value, taken at the start and while R1 = on"),
+    PortSpec::real("ti", "integral time constant Ti (0: plain sum)").unit("s").default(PortDefault::Real(1.0)),
+];
+
+const INTEG_OUTPUTS: &[PortSpec] = &[
+    PortSpec::real("y", "the integral"),
+    PortSpec::boolean("Q", "integrating on this tick"),
+    PortSpec::boolean("LY", "below ymin (SAT = off) / clamped at ymin (SAT = on)"),
+    PortSpec::boolean("HY", "above ymax (SAT = off) / clamped at ymax (SAT = on)"),
+    PortSpec::boolean("E", "ti is negative, NaN or infinite: y held"),
+];
+
+// INTEGV's handles address INTEG's ports: the two lists must name the same ports in the same order.
+const _: () = assert!(
+    rexy_runtime::port::same_names(INTEG_INPUTS, INTEGV_INPUTS)
+        && rexy_runtime::port::same_names(INTEG_OUTPUTS, INTEGV_OUTPUTS)
+);
+
 static INTEG_SPEC: BlockSpec = BlockSpec {
     name: "INTEG",
     summary: "Controlled integrator (REXYGEN INTE): trapezoidal rule, RUN, reset R1 to y0, limits.",
     doc: DOC,
-    inputs: &[
-        PortSpec::real("u", "input signal"),
-        PortSpec::boolean("RUN", "integrate (on) or hold (off)").default(PortDefault::Bool(true)),
-        PortSpec::boolean("R1", "reset: y = y0"),
-        PortSpec::real("y0", "initial value, taken at the start and while R1 = on"),
-        PortSpec::real("ti", "integral time constant Ti (0: plain sum)").unit("s").default(PortDefault::Real(1.0)),
-    ],
-    outputs: &[
-        PortSpec::real("y", "the integral"),
-        PortSpec::boolean("Q", "integrating on this tick"),
-        PortSpec::boolean("LY", "below ymin (SAT = off) / clamped at ymin (SAT = on)"),
-        PortSpec::boolean("HY", "above ymax (SAT = off) / clamped at ymax (SAT = on)"),
-        PortSpec::boolean("E", "ti is negative, NaN or infinite: y held"),
-    ],
+    inputs: INTEG_INPUTS,
+    outputs: INTEG_OUTPUTS,
     params: &[
         ParamSpec::new("ymin", ParamKind::Real, ParamDefault::Real(-1.0), "lower limit (indicator, or clamp with SAT)"),
         ParamSpec::new("ymax", ParamKind::Real, ParamDefault::Real(1.0), "upper limit (indicator, or clamp with SAT)"),
@@ -77,20 +106,8 @@ static INTEGV_SPEC: BlockSpec = BlockSpec {
     name: "INTEGV",
     summary: "Controlled integrator on a vector (REXYGEN INTE per element): trapezoidal rule, RUN, R1, limits.",
     doc: DOC,
-    inputs: &[
-        PortSpec::vector("u", "n", "input signal"),
-        PortSpec::boolean("RUN", "integrate (on) or hold (off)").default(PortDefault::Bool(true)),
-        PortSpec::boolean("R1", "reset: y = y0"),
-        PortSpec::vector("y0", "n", "initial value, taken at the start and while R1 = on"),
-        PortSpec::real("ti", "integral time constant Ti (0: plain sum)").unit("s").default(PortDefault::Real(1.0)),
-    ],
-    outputs: &[
-        PortSpec::vector("y", "n", "the integral"),
-        PortSpec::boolean("Q", "integrating on this tick"),
-        PortSpec::boolean("LY", "some element below ymin (SAT = off) / clamped at ymin (SAT = on)"),
-        PortSpec::boolean("HY", "some element above ymax (SAT = off) / clamped at ymax (SAT = on)"),
-        PortSpec::boolean("E", "ti is negative, NaN or infinite: y held"),
-    ],
+    inputs: INTEGV_INPUTS,
+    outputs: INTEGV_OUTPUTS,
     params: &[
         ParamSpec::new("n", ParamKind::Int, ParamDefault::Required, "number of elements")
             .min(1.0)
@@ -113,9 +130,9 @@ impl<const VEC: bool> Block for Inte<VEC> {
                 .ok()
                 .filter(|&n| (1..=MAX_VECTOR).contains(&n))
                 .ok_or_else(|| InitError::param("n", format!("must be between 1 and {MAX_VECTOR}")))?;
-            ctx.set_input_type("u", SignalType::Vector(n));
-            ctx.set_input_type("y0", SignalType::Vector(n));
-            ctx.set_output_type("y", SignalType::Vector(n));
+            ctx.set_input_type(U, SignalType::Vector(n));
+            ctx.set_input_type(Y0, SignalType::Vector(n));
+            ctx.set_output_type(Y, SignalType::Vector(n));
             n
         } else {
             1
@@ -132,7 +149,7 @@ impl<const VEC: bool> Block for Inte<VEC> {
     }
 
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
-        let (run, r1, ti) = (io.boolean(1), io.boolean(2), io.real(4));
+        let (run, r1, ti) = (io.get(RUN), io.get(R1), io.get(TI));
         let ti_ok = ti.is_finite() && ti >= 0.0;
         let init = r1 || self.fresh;
         self.fresh = false;
@@ -140,11 +157,11 @@ impl<const VEC: bool> Block for Inte<VEC> {
         let c = if ti == 0.0 { 0.5 } else { ctx.period_s / (2.0 * ti) };
         let (mut low, mut high) = (false, false);
         for i in 0..self.y.len() {
-            let u = io.vector(0).get(i).copied().unwrap_or(f64::NAN);
+            let u = io.get(U).get(i).copied().unwrap_or(f64::NAN);
             let Some(up) = self.u_prev.get_mut(i) else { break };
             let Some(y) = self.y.get_mut(i) else { break };
             let mut next = if init {
-                io.vector(3).get(i).copied().unwrap_or(0.0)
+                io.get(Y0).get(i).copied().unwrap_or(0.0)
             } else if integrate {
                 // ti = 0: c = 1/2 and u_prev stands in for u, so that y += u.
                 let prev = if ti == 0.0 { u } else { *up };
@@ -160,11 +177,11 @@ impl<const VEC: bool> Block for Inte<VEC> {
             }
             *y = next;
         }
-        io.set_vector(0, &self.y);
-        io.set_bool(1, integrate);
-        io.set_bool(2, low);
-        io.set_bool(3, high);
-        io.set_bool(4, !ti_ok);
+        io.set(Y, &self.y);
+        io.set(Q, integrate);
+        io.set(LY, low);
+        io.set(HY, high);
+        io.set(E, !ti_ok);
     }
 }
 

@@ -4,19 +4,28 @@
 //! treats a zero divisor specially, as REXYGEN does.
 
 use crate::util::numbered_real_ports;
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, StepCtx};
+use rexy_runtime::{
+    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, StepCtx, ports,
+};
 
 /// `GAIN`: y = k u.
 pub struct Gain {
     k: f64,
 }
 
+impl Gain {
+    ports! {
+        inputs INPUTS { U: Real = PortSpec::real("u", "input") }
+        outputs OUTPUTS { Y: Real = PortSpec::real("y", "k times the input") }
+    }
+}
+
 static GAIN_SPEC: BlockSpec = BlockSpec {
     name: "GAIN",
     summary: "Multiplication by a constant (REXYGEN GAIN): y = k u.",
     doc: "`y = k u` on every tick. As REXYGEN's GAIN.",
-    inputs: &[PortSpec::real("u", "input")],
-    outputs: &[PortSpec::real("y", "k times the input")],
+    inputs: Gain::INPUTS,
+    outputs: Gain::OUTPUTS,
     params: &[ParamSpec::new("k", ParamKind::Real, ParamDefault::Real(1.0), "the gain")],
 };
 
@@ -28,24 +37,34 @@ impl Block for Gain {
         Ok(Gain { k: ctx.real("k") })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        let u = io.real(0);
-        io.set_real(0, self.k * u);
+        let u = io.get(Self::U);
+        io.set(Self::Y, self.k * u);
     }
 }
 
-static TWO_INPUTS: [PortSpec; 2] = [PortSpec::real("u1", "first operand"), PortSpec::real("u2", "second operand")];
+ports! {
+    /// The operands of the two-input blocks (ADD, SUB, MUL, DIV).
+    inputs TWO_INPUTS {
+        U1: Real = PortSpec::real("u1", "first operand"),
+        U2: Real = PortSpec::real("u2", "second operand"),
+    }
+}
 
 macro_rules! binary_block {
     ($ty:ident, $spec:ident, $name:literal, $summary:literal, $doc:literal, $out_doc:literal, |$a:ident, $b:ident| $e:expr) => {
         #[doc = $summary]
         pub struct $ty;
 
+        impl $ty {
+            ports! { outputs OUTPUTS { Y: Real = PortSpec::real("y", $out_doc) } }
+        }
+
         static $spec: BlockSpec = BlockSpec {
             name: $name,
             summary: $summary,
             doc: $doc,
-            inputs: &TWO_INPUTS,
-            outputs: &[PortSpec::real("y", $out_doc)],
+            inputs: TWO_INPUTS,
+            outputs: $ty::OUTPUTS,
             params: &[],
         };
 
@@ -57,8 +76,8 @@ macro_rules! binary_block {
                 Ok($ty)
             }
             fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-                let ($a, $b) = (io.real(0), io.real(1));
-                io.set_real(0, $e);
+                let ($a, $b) = (io.get(U1), io.get(U2));
+                io.set(Self::Y, $e);
             }
         }
     };
@@ -101,6 +120,15 @@ pub struct Div {
     yerr: f64,
 }
 
+impl Div {
+    ports! {
+        outputs OUTPUTS {
+            Y: Real = PortSpec::real("y", "the quotient, or `yerr` on division by zero"),
+            E: Bool = PortSpec::boolean("E", "division by zero"),
+        }
+    }
+}
+
 static DIV_SPEC: BlockSpec = BlockSpec {
     name: "DIV",
     summary: "Division of two signals (REXYGEN DIV): y = u1 / u2, E and yerr on division by zero.",
@@ -108,11 +136,8 @@ static DIV_SPEC: BlockSpec = BlockSpec {
           When `u2 = 0` (either sign of zero): `E = on` and `y = yerr`, whatever `u1` is \
           (also for `0/0`). A NaN in either input gives NaN with `E = off` (it is not a \
           division by zero; the executive's fault check reports it). As REXYGEN's DIV.",
-    inputs: &TWO_INPUTS,
-    outputs: &[
-        PortSpec::real("y", "the quotient, or `yerr` on division by zero"),
-        PortSpec::boolean("E", "division by zero"),
-    ],
+    inputs: TWO_INPUTS,
+    outputs: Div::OUTPUTS,
     params: &[ParamSpec::new("yerr", ParamKind::Real, ParamDefault::Real(0.0), "output when u2 = 0")],
 };
 
@@ -124,10 +149,10 @@ impl Block for Div {
         Ok(Div { yerr: ctx.real("yerr") })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        let (a, b) = (io.real(0), io.real(1));
+        let (a, b) = (io.get(U1), io.get(U2));
         let e = b == 0.0;
-        io.set_real(0, if e { self.yerr } else { a / b });
-        io.set_bool(1, e);
+        io.set(Self::Y, if e { self.yerr } else { a / b });
+        io.set(Self::E, e);
     }
 }
 
@@ -141,7 +166,14 @@ pub struct Sum {
     signs: [f64; SUM_INPUTS],
 }
 
-static SUM_IN: [PortSpec; SUM_INPUTS] = numbered_real_ports!("u", "addend ", " of the sum, with the sign of that character of `signs` (0 when unconnected)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+impl Sum {
+    ports! {
+        inputs INPUTS {
+            U: [Real; SUM_INPUTS] = numbered_real_ports!("u", "addend ", " of the sum, with the sign of that character of `signs` (0 when unconnected)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16),
+        }
+        outputs OUTPUTS { Y: Real = PortSpec::real("y", "the signed sum") }
+    }
+}
 
 static SUM_SPEC: BlockSpec = BlockSpec {
     name: "SUM",
@@ -152,8 +184,8 @@ static SUM_SPEC: BlockSpec = BlockSpec {
           Example: `signs = \"+-\"` gives `y = u1 - u2 + u3 + ...`. Any other character, or \
           more than 16, is rejected. rexy's own block; REXYGEN adds 4, 8 or 16 inputs with \
           ADDQUAD/ADDOCT/ADDHEXD.",
-    inputs: &SUM_IN,
-    outputs: &[PortSpec::real("y", "the signed sum")],
+    inputs: Sum::INPUTS,
+    outputs: Sum::OUTPUTS,
     params: &[ParamSpec::new("signs", ParamKind::Str, ParamDefault::Str(""), "one `+` or `-` per input from u1")],
 };
 
@@ -183,10 +215,10 @@ impl Block for Sum {
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
         let mut y = 0.0;
-        for (i, s) in self.signs.iter().enumerate() {
-            y += s * io.real(i);
+        for (s, u) in self.signs.iter().zip(Self::U) {
+            y += s * io.get(u);
         }
-        io.set_real(0, y);
+        io.set(Self::Y, y);
     }
 }
 
@@ -195,13 +227,20 @@ impl Block for Sum {
 /// `ABS_`: y = |u|.
 pub struct Abs;
 
+impl Abs {
+    ports! {
+        inputs INPUTS { U: Real = PortSpec::real("u", "input") }
+        outputs OUTPUTS { Y: Real = PortSpec::real("y", "absolute value of the input") }
+    }
+}
+
 static ABS_SPEC: BlockSpec = BlockSpec {
     name: "ABS_",
     summary: "Absolute value (REXYGEN ABS_): y = |u|.",
     doc: "`y = |u|`. The trailing underscore is REXYGEN's spelling (it avoids a clash with \
           Simulink's ABS).",
-    inputs: &[PortSpec::real("u", "input")],
-    outputs: &[PortSpec::real("y", "absolute value of the input")],
+    inputs: Abs::INPUTS,
+    outputs: Abs::OUTPUTS,
     params: &[],
 };
 
@@ -213,8 +252,8 @@ impl Block for Abs {
         Ok(Abs)
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        let u = io.real(0);
-        io.set_real(0, u.abs());
+        let u = io.get(Self::U);
+        io.set(Self::Y, u.abs());
     }
 }
 

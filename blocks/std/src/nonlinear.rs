@@ -2,7 +2,7 @@
 //! limits) and `CMP` (comparator with hysteresis), both as REXYGEN defines them.
 
 use rexy_runtime::{
-    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortDefault, PortSpec, StepCtx,
+    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortDefault, PortSpec, StepCtx, ports,
 };
 
 // ---------------------------------------------------------------- SAT
@@ -17,6 +17,21 @@ pub struct Sat {
     /// The active limits.
     hl: f64,
     ll: f64,
+}
+
+impl Sat {
+    ports! {
+        inputs INPUTS {
+            U: Real = PortSpec::real("u", "input"),
+            HI: Real = PortSpec::real("hi", "upper limit when HLD = off").default(PortDefault::Real(1.0)),
+            LO: Real = PortSpec::real("lo", "lower limit when HLD = off").default(PortDefault::Real(-1.0)),
+        }
+        outputs OUTPUTS {
+            Y: Real = PortSpec::real("y", "the saturated input"),
+            HL: Bool = PortSpec::boolean("HL", "upper saturation: u > active upper limit"),
+            LL: Bool = PortSpec::boolean("LL", "lower saturation: u < active lower limit"),
+        }
+    }
 }
 
 static SAT_SPEC: BlockSpec = BlockSpec {
@@ -34,16 +49,8 @@ static SAT_SPEC: BlockSpec = BlockSpec {
           one wins: `y = hl`.\n\n\
           A NaN input gives `y = NaN` with `HL = LL = off` (the executive's fault check \
           reports it). As REXYGEN's SAT.",
-    inputs: &[
-        PortSpec::real("u", "input"),
-        PortSpec::real("hi", "upper limit when HLD = off").default(PortDefault::Real(1.0)),
-        PortSpec::real("lo", "lower limit when HLD = off").default(PortDefault::Real(-1.0)),
-    ],
-    outputs: &[
-        PortSpec::real("y", "the saturated input"),
-        PortSpec::boolean("HL", "upper saturation: u > active upper limit"),
-        PortSpec::boolean("LL", "lower saturation: u < active lower limit"),
-    ],
+    inputs: Sat::INPUTS,
+    outputs: Sat::OUTPUTS,
     params: &[
         ParamSpec::new("hilim0", ParamKind::Real, ParamDefault::Real(1.0), "fixed (HLD = on) or initial upper limit"),
         ParamSpec::new("lolim0", ParamKind::Real, ParamDefault::Real(-1.0), "fixed (HLD = on) or initial lower limit"),
@@ -106,7 +113,7 @@ impl Block for Sat {
         self.ll = self.lolim0;
     }
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
-        let (u, hi, lo) = (io.real(0), io.real(1), io.real(2));
+        let (u, hi, lo) = (io.get(Self::U), io.get(Self::HI), io.get(Self::LO));
         let (thi, tlo) = if self.hld { (self.hilim0, self.lolim0) } else { (hi, lo) };
         let rate = |t: f64| if t > 0.0 { ctx.period_s / t } else { f64::INFINITY };
         let (up, down) = (rate(self.tp), rate(self.tn));
@@ -118,9 +125,9 @@ impl Block for Sat {
             self.ll = approach(self.ll, tlo, up, down);
         }
         let y = if u.is_nan() { u } else { u.max(self.ll).min(self.hl) };
-        io.set_real(0, y);
-        io.set_bool(1, u > self.hl);
-        io.set_bool(2, u < self.ll);
+        io.set(Self::Y, y);
+        io.set(Self::HL, u > self.hl);
+        io.set(Self::LL, u < self.ll);
     }
 }
 
@@ -132,6 +139,13 @@ pub struct Cmp {
     y: bool,
 }
 
+impl Cmp {
+    ports! {
+        inputs INPUTS { U1: Real = PortSpec::real("u1", "first input"), U2: Real = PortSpec::real("u2", "second input") }
+        outputs OUTPUTS { Y: Bool = PortSpec::boolean("Y", "u1 above u2 (with hysteresis)") }
+    }
+}
+
 static CMP_SPEC: BlockSpec = BlockSpec {
     name: "CMP",
     summary: "Comparator with hysteresis (REXYGEN CMP): Y = u1 > u2, with a dead band hys.",
@@ -140,8 +154,8 @@ static CMP_SPEC: BlockSpec = BlockSpec {
           - `Y = on` when `e >= h` (for `h = 0`: when `e > 0`);\n\
           - otherwise `Y` keeps its previous value (`off` at the first tick).\n\n\
           A NaN difference keeps the previous value. `hys < 0` is rejected. As REXYGEN's CMP.",
-    inputs: &[PortSpec::real("u1", "first input"), PortSpec::real("u2", "second input")],
-    outputs: &[PortSpec::boolean("Y", "u1 above u2 (with hysteresis)")],
+    inputs: Cmp::INPUTS,
+    outputs: Cmp::OUTPUTS,
     params: &[ParamSpec::new("hys", ParamKind::Real, ParamDefault::Real(0.5), "hysteresis half-width h").min(0.0)],
 };
 
@@ -160,7 +174,7 @@ impl Block for Cmp {
         self.y = false;
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        let e = io.real(0) - io.real(1);
+        let e = io.get(Self::U1) - io.get(Self::U2);
         let h = self.hys;
         if h == 0.0 {
             if e > 0.0 {
@@ -173,7 +187,7 @@ impl Block for Cmp {
         } else if e <= -h {
             self.y = false;
         }
-        io.set_bool(0, self.y);
+        io.set(Self::Y, self.y);
     }
 }
 

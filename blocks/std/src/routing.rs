@@ -2,11 +2,22 @@
 //! a size set by its `n` parameter).
 
 use crate::delay::{SIZE_PARAM, size_ports};
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx};
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx, ports};
 
 /// `SSW`: y = SW ? u2 : u1.
 pub struct Ssw {
     n: usize,
+}
+
+impl Ssw {
+    ports! {
+        inputs INPUTS {
+            U1: Vector = PortSpec::vector("u1", "n; a real when n = 0", "selected when SW = off"),
+            U2: Vector = PortSpec::vector("u2", "n; a real when n = 0", "selected when SW = on"),
+            SW: Bool = PortSpec::boolean("SW", "the selector"),
+        }
+        outputs OUTPUTS { Y: Vector = PortSpec::vector("y", "n; a real when n = 0", "the selected input") }
+    }
 }
 
 static SSW_SPEC: BlockSpec = BlockSpec {
@@ -17,12 +28,8 @@ static SSW_SPEC: BlockSpec = BlockSpec {
           `SW = on` selects `u2`. The SW convention is REXYGEN's.\n\n\
           `n = 0` (the default) switches reals, as REXYGEN's SSW; `n >= 1` switches vectors of \
           `n` elements (e.g. between two jog commands).",
-    inputs: &[
-        PortSpec::vector("u1", "n; a real when n = 0", "selected when SW = off"),
-        PortSpec::vector("u2", "n; a real when n = 0", "selected when SW = on"),
-        PortSpec::boolean("SW", "the selector"),
-    ],
-    outputs: &[PortSpec::vector("y", "n; a real when n = 0", "the selected input")],
+    inputs: Ssw::INPUTS,
+    outputs: Ssw::OUTPUTS,
     params: &[SIZE_PARAM],
 };
 
@@ -31,13 +38,13 @@ impl Block for Ssw {
         &SSW_SPEC
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
-        Ok(Ssw { n: size_ports(ctx, &["u1", "u2"], &["y"])? })
+        Ok(Ssw { n: size_ports(ctx, &[Self::U1, Self::U2], &[Self::Y])? })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        let src = if io.boolean(2) { 1 } else { 0 };
+        let src = if io.get(Self::SW) { Self::U2 } else { Self::U1 };
         for i in 0..self.n {
-            let x = io.vector(src).get(i).copied().unwrap_or(f64::NAN);
-            if let Some(y) = io.vector_mut(0).get_mut(i) {
+            let x = io.get(src).get(i).copied().unwrap_or(f64::NAN);
+            if let Some(y) = io.out_mut(Self::Y).get_mut(i) {
                 *y = x;
             }
         }

@@ -5,7 +5,7 @@
 
 use crate::util::{s_to_ns, t_s};
 use rexy_runtime::{
-    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, SignalType, StepCtx,
+    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, SignalType, StepCtx, ports,
 };
 
 // ---------------------------------------------------------------- CNR, CNB, CNI
@@ -15,13 +15,21 @@ pub struct Cnr {
     ycn: f64,
 }
 
+impl Cnr {
+    ports! {
+        outputs OUTPUTS {
+            Y: Real = PortSpec::real("y", "the constant `ycn`")
+        }
+    }
+}
+
 static CNR_SPEC: BlockSpec = BlockSpec {
     name: "CNR",
     summary: "Real constant (REXYGEN CNR): y = ycn.",
     doc: "Outputs the value of parameter `ycn` on every tick.\n\n\
           As REXYGEN's CNR. Name instances with a suffix saying what they hold (`CNR_sp`).",
     inputs: &[],
-    outputs: &[PortSpec::real("y", "the constant `ycn`")],
+    outputs: Cnr::OUTPUTS,
     params: &[ParamSpec::new("ycn", ParamKind::Real, ParamDefault::Real(0.0), "the value")],
 };
 
@@ -33,7 +41,7 @@ impl Block for Cnr {
         Ok(Cnr { ycn: ctx.real("ycn") })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        io.set_real(0, self.ycn);
+        io.set(Self::Y, self.ycn);
     }
 }
 
@@ -42,12 +50,20 @@ pub struct Cnb {
     ycn: bool,
 }
 
+impl Cnb {
+    ports! {
+        outputs OUTPUTS {
+            Y: Bool = PortSpec::boolean("Y", "the constant `YCN`")
+        }
+    }
+}
+
 static CNB_SPEC: BlockSpec = BlockSpec {
     name: "CNB",
     summary: "Boolean constant (REXYGEN CNB): Y = YCN.",
     doc: "Outputs the value of parameter `YCN` on every tick. As REXYGEN's CNB.",
     inputs: &[],
-    outputs: &[PortSpec::boolean("Y", "the constant `YCN`")],
+    outputs: Cnb::OUTPUTS,
     params: &[ParamSpec::new("YCN", ParamKind::Bool, ParamDefault::Bool(false), "the value")],
 };
 
@@ -59,7 +75,7 @@ impl Block for Cnb {
         Ok(Cnb { ycn: ctx.boolean("YCN") })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        io.set_bool(0, self.ycn);
+        io.set(Self::Y, self.ycn);
     }
 }
 
@@ -68,13 +84,21 @@ pub struct Cni {
     icn: i64,
 }
 
+impl Cni {
+    ports! {
+        outputs OUTPUTS {
+            Y: Int = PortSpec::int("y", "the constant `icn`")
+        }
+    }
+}
+
 static CNI_SPEC: BlockSpec = BlockSpec {
     name: "CNI",
     summary: "Integer constant (REXYGEN CNI): y = icn.",
     doc: "Outputs the value of parameter `icn` on every tick. As REXYGEN's CNI (rexy's integers \
           are 64-bit).",
     inputs: &[],
-    outputs: &[PortSpec::int("y", "the constant `icn`")],
+    outputs: Cni::OUTPUTS,
     params: &[ParamSpec::new("icn", ParamKind::Int, ParamDefault::Int(0), "the value")],
 };
 
@@ -86,7 +110,7 @@ impl Block for Cni {
         Ok(Cni { icn: ctx.int("icn") })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        io.set_int(0, self.icn);
+        io.set(Self::Y, self.icn);
     }
 }
 
@@ -97,6 +121,14 @@ pub struct Cnv {
     vcn: Vec<f64>,
 }
 
+impl Cnv {
+    ports! {
+        outputs OUTPUTS {
+            Y_VEC: Vector = PortSpec::vector("yVec", "len(vcn)", "the constant vector `vcn`")
+        }
+    }
+}
+
 static CNV_SPEC: BlockSpec = BlockSpec {
     name: "CNV",
     summary: "Vector constant (rexy's): yVec = vcn.",
@@ -104,7 +136,7 @@ static CNV_SPEC: BlockSpec = BlockSpec {
           rexy's own block; REXYGEN builds vector constants with CNA (`acn`) over shared memory. \
           An empty list is rejected (a vector port needs at least one element).",
     inputs: &[],
-    outputs: &[PortSpec::vector("yVec", "len(vcn)", "the constant vector `vcn`")],
+    outputs: Cnv::OUTPUTS,
     params: &[ParamSpec::new(
         "vcn",
         ParamKind::RealVec,
@@ -122,11 +154,11 @@ impl Block for Cnv {
         if vcn.is_empty() {
             return Err(InitError::param("vcn", "give at least one element, e.g. `vcn = [0.0]`"));
         }
-        ctx.set_output_type("yVec", SignalType::Vector(vcn.len()));
+        ctx.set_output_type(Self::Y_VEC, SignalType::Vector(vcn.len()));
         Ok(Cnv { vcn })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        io.set_vector(0, &self.vcn);
+        io.set(Self::Y_VEC, &self.vcn);
     }
 }
 
@@ -139,6 +171,14 @@ pub struct Step {
     y1: f64,
 }
 
+impl Step {
+    ports! {
+        outputs OUTPUTS {
+            Y: Real = PortSpec::real("y", "the step signal")
+        }
+    }
+}
+
 static STEP_SPEC: BlockSpec = BlockSpec {
     name: "STEP",
     summary: "Step signal (rexy's): y = y0 for t < t0, y1 from t0 on.",
@@ -147,7 +187,7 @@ static STEP_SPEC: BlockSpec = BlockSpec {
           nanoseconds, `t0` rounded to the nearest nanosecond). `t0 <= 0` gives `y1` from the \
           first tick.\n\nrexy's own source for jog commands (REXYGEN has no STEP block).",
     inputs: &[],
-    outputs: &[PortSpec::real("y", "the step signal")],
+    outputs: Step::OUTPUTS,
     params: &[
         ParamSpec::new("t0", ParamKind::Real, ParamDefault::Real(0.0), "time of the step").unit("s"),
         ParamSpec::new("y0", ParamKind::Real, ParamDefault::Real(0.0), "value before `t0`"),
@@ -163,7 +203,7 @@ impl Block for Step {
         Ok(Step { t0_ns: s_to_ns(ctx.real("t0")), y0: ctx.real("y0"), y1: ctx.real("y1") })
     }
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
-        io.set_real(0, if ctx.t_ns >= self.t0_ns { self.y1 } else { self.y0 });
+        io.set(Self::Y, if ctx.t_ns >= self.t0_ns { self.y1 } else { self.y0 });
     }
 }
 
@@ -177,6 +217,14 @@ pub struct Ramp {
     y0: f64,
 }
 
+impl Ramp {
+    ports! {
+        outputs OUTPUTS {
+            Y: Real = PortSpec::real("y", "the ramp signal")
+        }
+    }
+}
+
 static RAMP_SPEC: BlockSpec = BlockSpec {
     name: "RAMP",
     summary: "Ramp signal (rexy's): y = y0 + k (clamp(t, t0, t1) - t0).",
@@ -185,7 +233,7 @@ static RAMP_SPEC: BlockSpec = BlockSpec {
           stops. `t` is the tick's nominal time since the start of the run, in seconds.\n\n\
           `t1 < t0` is rejected. rexy's own source for jog commands.",
     inputs: &[],
-    outputs: &[PortSpec::real("y", "the ramp signal")],
+    outputs: Ramp::OUTPUTS,
     params: &[
         ParamSpec::new("t0", ParamKind::Real, ParamDefault::Real(0.0), "start of the ramp").unit("s"),
         ParamSpec::new("t1", ParamKind::Real, ParamDefault::Optional, "end of the ramp (then hold); never if left out")
@@ -209,7 +257,7 @@ impl Block for Ramp {
     }
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
         let t = t_s(ctx).clamp(self.t0, self.t1);
-        io.set_real(0, self.y0 + self.k * (t - self.t0));
+        io.set(Self::Y, self.y0 + self.k * (t - self.t0));
     }
 }
 
@@ -223,6 +271,14 @@ pub struct Sine {
     offset: f64,
 }
 
+impl Sine {
+    ports! {
+        outputs OUTPUTS {
+            Y: Real = PortSpec::real("y", "the sine signal")
+        }
+    }
+}
+
 static SINE_SPEC: BlockSpec = BlockSpec {
     name: "SINE",
     summary: "Sine signal (rexy's): y = offset + amp sin(2 pi freq t + phase).",
@@ -231,7 +287,7 @@ static SINE_SPEC: BlockSpec = BlockSpec {
           negative `amp`).\n\nrexy's own source (REXYGEN's SG generator has a different \
           interface).",
     inputs: &[],
-    outputs: &[PortSpec::real("y", "the sine signal")],
+    outputs: Sine::OUTPUTS,
     params: &[
         ParamSpec::new("amp", ParamKind::Real, ParamDefault::Real(1.0), "amplitude"),
         ParamSpec::new("freq", ParamKind::Real, ParamDefault::Real(1.0), "frequency").unit("Hz").min(0.0),
@@ -257,7 +313,7 @@ impl Block for Sine {
         })
     }
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
-        io.set_real(0, self.offset + self.amp * (self.omega * t_s(ctx) + self.phase).sin());
+        io.set(Self::Y, self.offset + self.amp * (self.omega * t_s(ctx) + self.phase).sin());
     }
 }
 
@@ -273,6 +329,15 @@ pub struct Pulse {
     n: u64,
 }
 
+impl Pulse {
+    ports! {
+        outputs OUTPUTS {
+            Y: Real = PortSpec::real("y", "the pulse signal"),
+            ON: Bool = PortSpec::boolean("Y", "a pulse is on"),
+        }
+    }
+}
+
 static PULSE_SPEC: BlockSpec = BlockSpec {
     name: "PULSE",
     summary: "Pulse train (rexy's): y = offset + amp while a pulse is on, Y says when.",
@@ -284,7 +349,7 @@ static PULSE_SPEC: BlockSpec = BlockSpec {
           all the time once started. rexy's own source, e.g. for a jog command that pushes a \
           jog key repeatedly.",
     inputs: &[],
-    outputs: &[PortSpec::real("y", "the pulse signal"), PortSpec::boolean("Y", "a pulse is on")],
+    outputs: Pulse::OUTPUTS,
     params: &[
         ParamSpec::new("amp", ParamKind::Real, ParamDefault::Real(1.0), "pulse height"),
         ParamSpec::new("offset", ParamKind::Real, ParamDefault::Real(0.0), "value between pulses"),
@@ -328,8 +393,8 @@ impl Block for Pulse {
                 (self.n == 0 || j < self.n) && since % self.period_ns < self.width_ns
             }
         };
-        io.set_real(0, if on { self.offset + self.amp } else { self.offset });
-        io.set_bool(1, on);
+        io.set(Self::Y, if on { self.offset + self.amp } else { self.offset });
+        io.set(Self::ON, on);
     }
 }
 

@@ -4,7 +4,7 @@
 
 use crate::util::numbered_real_ports;
 use rexy_runtime::{
-    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, SignalType, StepCtx,
+    Block, BlockSpec, InitCtx, InitError, Io, ParamDefault, ParamKind, ParamSpec, PortSpec, SignalType, StepCtx, ports,
 };
 
 /// The most scalars a MUX takes or a DEMUX gives.
@@ -28,8 +28,15 @@ pub struct Mux {
     n: usize,
 }
 
-static MUX_IN: [PortSpec; MAX_ITEMS] =
-    numbered_real_ports!("u", "element ", " of yVec (ignored above n)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+impl Mux {
+    ports! {
+        inputs INPUTS {
+            U: [Real; MAX_ITEMS] =
+                numbered_real_ports!("u", "element ", " of yVec (ignored above n)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16),
+        }
+        outputs OUTPUTS { Y_VEC: Vector = PortSpec::vector("yVec", "n", "the vector [u1, ..., un]") }
+    }
+}
 
 static MUX_SPEC: BlockSpec = BlockSpec {
     name: "MUX",
@@ -39,8 +46,8 @@ static MUX_SPEC: BlockSpec = BlockSpec {
           rexy's name for what REXYGEN's RTOV does (RTOV also chains through `uVec` into \
           shared memory at an `offset`; rexy's vectors are values, and a MUX holds at most 16 \
           elements). Since REXYGEN 2.51 RTOV's output is a column vector; so is this one.",
-    inputs: &MUX_IN,
-    outputs: &[PortSpec::vector("yVec", "n", "the vector [u1, ..., un]")],
+    inputs: Mux::INPUTS,
+    outputs: Mux::OUTPUTS,
     params: &N_PARAM,
 };
 
@@ -50,13 +57,13 @@ impl Block for Mux {
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
         let n = items(ctx)?;
-        ctx.set_output_type("yVec", SignalType::Vector(n));
+        ctx.set_output_type(Self::Y_VEC, SignalType::Vector(n));
         Ok(Mux { n })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        for i in 0..self.n {
-            let u = io.real(i);
-            if let Some(y) = io.vector_mut(0).get_mut(i) {
+        for (i, port) in Self::U.into_iter().enumerate().take(self.n) {
+            let u = io.get(port);
+            if let Some(y) = io.out_mut(Self::Y_VEC).get_mut(i) {
                 *y = u;
             }
         }
@@ -70,8 +77,15 @@ pub struct Demux {
     n: usize,
 }
 
-static DEMUX_OUT: [PortSpec; MAX_ITEMS] =
-    numbered_real_ports!("y", "element ", " of uVec (0 above n)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+impl Demux {
+    ports! {
+        inputs INPUTS { U_VEC: Vector = PortSpec::vector("uVec", "n", "the vector to split").required() }
+        outputs OUTPUTS {
+            Y: [Real; MAX_ITEMS] =
+                numbered_real_ports!("y", "element ", " of uVec (0 above n)", 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16),
+        }
+    }
+}
 
 static DEMUX_SPEC: BlockSpec = BlockSpec {
     name: "DEMUX",
@@ -79,8 +93,8 @@ static DEMUX_SPEC: BlockSpec = BlockSpec {
     doc: "`uVec` has `n` elements (1 to 16); output `yi` (from 1) is its element `i`. Outputs \
           above `n` stay 0.\n\nrexy's name for what REXYGEN's VTOR does (without its \
           `offset`).",
-    inputs: &[PortSpec::vector("uVec", "n", "the vector to split").required()],
-    outputs: &DEMUX_OUT,
+    inputs: Demux::INPUTS,
+    outputs: Demux::OUTPUTS,
     params: &N_PARAM,
 };
 
@@ -90,13 +104,13 @@ impl Block for Demux {
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
         let n = items(ctx)?;
-        ctx.set_input_type("uVec", SignalType::Vector(n));
+        ctx.set_input_type(Self::U_VEC, SignalType::Vector(n));
         Ok(Demux { n })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        for i in 0..self.n {
-            let u = io.vector(0).get(i).copied().unwrap_or(f64::NAN);
-            io.set_real(i, u);
+        for (i, port) in Self::Y.into_iter().enumerate().take(self.n) {
+            let u = io.get(Self::U_VEC).get(i).copied().unwrap_or(f64::NAN);
+            io.set(port, u);
         }
     }
 }

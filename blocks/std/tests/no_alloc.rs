@@ -101,8 +101,8 @@ fn no_block_allocates_in_step_or_update() {
         let mut block = (entry.build)(&mut ctx).unwrap_or_else(|e| panic!("{}: {e}", spec.name));
         let (ins, outs) = ctx.port_types().unwrap_or_else(|p| panic!("{}: port {p} unsized", spec.name));
         let n_in = ins.len();
-        let mut signals: Vec<Value> = ins.iter().map(|t| t.zero()).collect();
-        signals.extend(outs.iter().map(|t| t.zero()));
+        let mut signals: Vec<Value> = ins.iter().map(|t| Value::zero(*t)).collect();
+        signals.extend(outs.iter().map(|t| Value::zero(*t)));
         let end = signals.len();
         let inputs: Vec<usize> = (0..n_in).collect();
         block.reset();

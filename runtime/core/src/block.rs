@@ -1,21 +1,28 @@
-//! The block API: what a block declares ([`BlockSpec`], [`PortSpec`]), how it is built
-//! ([`Block::init`] with an [`InitCtx`]) and how it runs ([`Block::step`] with an [`Io`]).
+//! The block API: what a block declares ([`BlockSpec`], [`PortSpec`], its port handles), how
+//! it is built ([`Block::init`] with an [`InitCtx`]) and how it runs ([`Block::step`] with an
+//! [`Io`]). The declarations come from the `rexy-api` crate and are re-exported here.
 //!
-//! A minimal block is a static spec (its ports and parameters), an `init` and a `step`; every
-//! other lifecycle method does nothing by default:
+//! A minimal block is its ports, an `init` and a `step`; every other lifecycle method does
+//! nothing by default. [`ports!`](crate::ports) declares each port list once and gives one
+//! handle per port ([`In`], [`Out`]), through which `step` reads and writes:
 //!
 //! ```
-//! use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx};
+//! use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx, ports};
 //!
 //! /// y = 2 u
 //! struct Double;
+//!
+//! ports! {
+//!     inputs INPUTS { U: Real = PortSpec::real("u", "input") }
+//!     outputs OUTPUTS { Y: Real = PortSpec::real("y", "twice the input") }
+//! }
 //!
 //! static SPEC: BlockSpec = BlockSpec {
 //!     name: "DOUBLE",
 //!     summary: "Doubles its input.",
 //!     doc: "y = 2 u",
-//!     inputs: &[PortSpec::real("u", "input")],
-//!     outputs: &[PortSpec::real("y", "twice the input")],
+//!     inputs: INPUTS,
+//!     outputs: OUTPUTS,
 //!     params: &[],
 //! };
 //!
@@ -23,11 +30,16 @@
 //!     fn spec() -> &'static BlockSpec { &SPEC }
 //!     fn init(_ctx: &mut InitCtx<'_>) -> Result<Self, InitError> { Ok(Double) }
 //!     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-//!         let u = io.real(0);
-//!         io.set_real(0, 2.0 * u);
+//!         let u = io.get(U);
+//!         io.set(Y, 2.0 * u);
 //!     }
 //! }
 //! ```
+//!
+//! What a handle reads and writes follows its marker type: `In<Real>` reads an `f64`,
+//! `In<Bool>` a `bool`, `In<Int>` an `i64`, `In<Vector>` and `In<Matrix>` a `&[f64]` (a
+//! matrix column-major), `In<Any>` a `&Value`; `io.set` takes the same types, and
+//! [`Io::out_mut`] gives a vector or matrix output's elements to write in place.
 //!
 //! ## Real-time rules
 //! `step` and `update` run on the task's real-time thread: they must not allocate, lock, do
@@ -35,153 +47,16 @@
 //! output (REXYGEN's `iE` convention), not by panicking; the executive contains a panic (the
 //! block is stopped and the fault reported), but a panic is a bug.
 
-use crate::param::{ParamDefault, ParamSpec, ParamValue};
+use crate::error::Location;
+use crate::param::ParamValue;
 use crate::signal::{SignalType, Value};
-use nalgebra::DMatrix;
+use rexy_api::port::{Any, Bool, Int, Matrix, PortType, Real, Vector};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The kind of a port; vector and matrix sizes are fixed by the block's `init`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    Bool,
-    Int,
-    Real,
-    Vector,
-    Matrix,
-}
-
-impl Kind {
-    pub fn of(t: SignalType) -> Kind {
-        match t {
-            SignalType::Bool => Kind::Bool,
-            SignalType::Int => Kind::Int,
-            SignalType::Real => Kind::Real,
-            SignalType::Vector(_) => Kind::Vector,
-            SignalType::Matrix(..) => Kind::Matrix,
-        }
-    }
-    pub fn name(self) -> &'static str {
-        match self {
-            Kind::Bool => "bool",
-            Kind::Int => "int",
-            Kind::Real => "real",
-            Kind::Vector => "vector",
-            Kind::Matrix => "matrix",
-        }
-    }
-}
-
-/// What an input port carries when nothing is connected to it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum PortDefault {
-    /// Leaving it open is an error.
-    Required,
-    /// Zero, false, or a zero vector/matrix.
-    Zero,
-    Bool(bool),
-    Int(i64),
-    Real(f64),
-}
-
-impl PortDefault {
-    /// The value an unconnected input of type `ty` carries.
-    pub fn value(self, ty: SignalType) -> Value {
-        match (ty, self) {
-            (SignalType::Bool, PortDefault::Bool(b)) => Value::Bool(b),
-            (SignalType::Int, PortDefault::Int(i)) => Value::Int(i),
-            (SignalType::Real, PortDefault::Real(x)) => Value::Real(x),
-            (SignalType::Real, PortDefault::Int(i)) => Value::Real(i as f64),
-            (SignalType::Vector(n), PortDefault::Real(x)) => Value::Vector(nalgebra::DVector::from_element(n, x)),
-            _ => ty.zero(),
-        }
-    }
-}
-
-/// A port declaration.
-#[derive(Debug, Clone, Copy)]
-pub struct PortSpec {
-    pub name: &'static str,
-    pub kind: Kind,
-    pub unit: &'static str,
-    pub doc: &'static str,
-    /// Inputs only: the value of an unconnected input.
-    pub default: PortDefault,
-    /// Inputs only: false when the block's outputs in a tick do not depend on this input's
-    /// value in the same tick (a delay). Such inputs do not order the block after their source,
-    /// which is how feedback loops are broken (`LPBRK`, `DEL`).
-    pub feedthrough: bool,
-    /// For vectors and matrices, how the size is chosen (documentation: `"numOfJoints"`).
-    pub size: &'static str,
-}
-
-impl PortSpec {
-    pub const fn new(name: &'static str, kind: Kind, doc: &'static str) -> Self {
-        Self { name, kind, unit: "", doc, default: PortDefault::Zero, feedthrough: true, size: "" }
-    }
-    pub const fn real(name: &'static str, doc: &'static str) -> Self {
-        Self::new(name, Kind::Real, doc)
-    }
-    pub const fn boolean(name: &'static str, doc: &'static str) -> Self {
-        Self::new(name, Kind::Bool, doc)
-    }
-    pub const fn int(name: &'static str, doc: &'static str) -> Self {
-        Self::new(name, Kind::Int, doc)
-    }
-    pub const fn vector(name: &'static str, size: &'static str, doc: &'static str) -> Self {
-        let mut s = Self::new(name, Kind::Vector, doc);
-        s.size = size;
-        s
-    }
-    pub const fn matrix(name: &'static str, size: &'static str, doc: &'static str) -> Self {
-        let mut s = Self::new(name, Kind::Matrix, doc);
-        s.size = size;
-        s
-    }
-    pub const fn unit(mut self, unit: &'static str) -> Self {
-        self.unit = unit;
-        self
-    }
-    pub const fn required(mut self) -> Self {
-        self.default = PortDefault::Required;
-        self
-    }
-    pub const fn default(mut self, d: PortDefault) -> Self {
-        self.default = d;
-        self
-    }
-    pub const fn no_feedthrough(mut self) -> Self {
-        self.feedthrough = false;
-        self
-    }
-}
-
-/// The static description of a block type: what `rexy blocks` prints and what the loader
-/// validates a diagram against.
-#[derive(Debug)]
-pub struct BlockSpec {
-    /// The type name used in diagrams (`INTEG`, `JOG`).
-    pub name: &'static str,
-    /// One line.
-    pub summary: &'static str,
-    /// Behaviour, equations, edge cases (Markdown).
-    pub doc: &'static str,
-    pub inputs: &'static [PortSpec],
-    pub outputs: &'static [PortSpec],
-    pub params: &'static [ParamSpec],
-}
-
-impl BlockSpec {
-    pub fn input_index(&self, name: &str) -> Option<usize> {
-        self.inputs.iter().position(|p| p.name == name)
-    }
-    pub fn output_index(&self, name: &str) -> Option<usize> {
-        self.outputs.iter().position(|p| p.name == name)
-    }
-    pub fn param(&self, name: &str) -> Option<&ParamSpec> {
-        self.params.iter().find(|p| p.name == name)
-    }
-}
+pub use rexy_api::param::default_text;
+pub use rexy_api::port::{In, Out};
+pub use rexy_api::spec::{BlockSpec, Kind, PortDefault, PortSpec};
 
 /// Timing of the current tick, passed to every `step`.
 #[derive(Debug, Clone, Copy)]
@@ -201,18 +76,16 @@ pub enum InitError {
     #[error("parameter `{name}`: {msg}")]
     Param { name: String, msg: String },
     /// A file the block loads is missing or malformed. `line` 0 means the whole file.
-    #[error("{}", fmt_file_error(path, *line, *col, msg))]
+    #[error("{}: {msg}", Location::new(path, *line, *col))]
     File { path: PathBuf, line: usize, col: usize, msg: String },
     /// Anything else (the loader points at the block).
     #[error("{0}")]
     Other(String),
 }
 
-fn fmt_file_error(path: &Path, line: usize, col: usize, msg: &str) -> String {
-    match (line, col) {
-        (0, _) => format!("{}: {msg}", path.display()),
-        (l, 0) => format!("{}:{l}: {msg}", path.display()),
-        (l, c) => format!("{}:{l}:{c}: {msg}", path.display()),
+impl From<crate::error::FileError> for InitError {
+    fn from(e: crate::error::FileError) -> Self {
+        InitError::File { path: e.path, line: e.line, col: e.col, msg: e.msg }
     }
 }
 
@@ -351,15 +224,15 @@ impl<'a> InitCtx<'a> {
     }
 
     /// Sets the type (with its size) of a vector or matrix input.
-    pub fn set_input_type(&mut self, port: &str, ty: SignalType) {
-        if let Some(i) = self.spec.input_index(port) {
-            self.input_types[i] = Some(ty);
+    pub fn set_input_type<T: PortType>(&mut self, port: In<T>, ty: SignalType) {
+        if let Some(t) = self.input_types.get_mut(port.index()) {
+            *t = Some(ty);
         }
     }
     /// Sets the type (with its size) of a vector or matrix output.
-    pub fn set_output_type(&mut self, port: &str, ty: SignalType) {
-        if let Some(i) = self.spec.output_index(port) {
-            self.output_types[i] = Some(ty);
+    pub fn set_output_type<T: PortType>(&mut self, port: Out<T>, ty: SignalType) {
+        if let Some(t) = self.output_types.get_mut(port.index()) {
+            *t = Some(ty);
         }
     }
 
@@ -394,10 +267,11 @@ pub fn params_with_defaults(spec: &BlockSpec, given: &[(&str, ParamValue)]) -> B
 }
 
 /// A block's view of the signals during a tick: its inputs (read-only, wherever they come
-/// from) and its own outputs (read-write). Port indices follow the order of the spec.
+/// from) and its own outputs (read-write), reached through the block's port handles.
 ///
-/// Accessors never panic: a wrong index or kind reads NaN / false / 0 / empty and writes
-/// nothing. The loader guarantees kinds and sizes match the spec.
+/// Accessors never panic and never allocate: a handle that matches no port, or a value of
+/// another type, reads NaN / false / 0 / empty and writes nothing. The loader guarantees kinds
+/// and sizes match the spec.
 pub struct Io<'a> {
     before: &'a [Value],
     outputs: &'a mut [Value],
@@ -405,7 +279,7 @@ pub struct Io<'a> {
     inputs: &'a [usize],
 }
 
-static MISSING: Value = Value::Real(f64::NAN);
+pub(crate) static MISSING: Value = Value::Real(f64::NAN);
 
 impl<'a> Io<'a> {
     /// `signals` split around the block's outputs `[start, end)`; `inputs` are indices into
@@ -416,8 +290,8 @@ impl<'a> Io<'a> {
         Io { before, outputs, after, inputs }
     }
 
-    /// Input `port`'s value.
-    pub fn input(&self, port: usize) -> &Value {
+    /// The value of input `port` (by position in the spec).
+    fn input_value(&self, port: usize) -> &Value {
         let Some(&g) = self.inputs.get(port) else { return &MISSING };
         let start = self.before.len();
         let end = start + self.outputs.len();
@@ -429,68 +303,132 @@ impl<'a> Io<'a> {
             &MISSING
         }
     }
-    pub fn real(&self, port: usize) -> f64 {
-        self.input(port).as_real()
+
+    /// An input's value: `f64`, `bool`, `i64`, `&[f64]` (vectors; matrices column-major) or
+    /// `&Value`, after the handle's marker.
+    pub fn get<T: PortRead>(&self, port: In<T>) -> T::Ref<'_> {
+        T::read(self.input_value(port.index()))
     }
-    pub fn boolean(&self, port: usize) -> bool {
-        self.input(port).as_bool()
-    }
-    pub fn int(&self, port: usize) -> i64 {
-        self.input(port).as_int()
-    }
-    /// A vector (or matrix, column-major) input's elements.
-    pub fn vector(&self, port: usize) -> &[f64] {
-        self.input(port).as_slice()
-    }
-    pub fn matrix(&self, port: usize) -> Option<&DMatrix<f64>> {
-        match self.input(port) {
-            Value::Matrix(m) => Some(m),
-            _ => None,
+
+    /// Writes an output: an `f64`, `bool` or `i64`; a `&[f64]` copied into a vector or matrix
+    /// (column-major; as many elements as both have); a `&Value` copied into an `Any` output.
+    pub fn set<T: PortWrite>(&mut self, port: Out<T>, v: T::Src<'_>) {
+        if let Some(dst) = self.outputs.get_mut(port.index()) {
+            T::write(dst, v);
         }
     }
 
-    /// Output `port`'s current value (what the block wrote last tick, until it writes again).
-    pub fn output(&self, port: usize) -> &Value {
-        self.outputs.get(port).unwrap_or(&MISSING)
-    }
-    pub fn output_mut(&mut self, port: usize) -> Option<&mut Value> {
-        self.outputs.get_mut(port)
-    }
-    pub fn set_real(&mut self, port: usize, x: f64) {
-        if let Some(Value::Real(y)) = self.outputs.get_mut(port) {
-            *y = x;
+    /// A vector or matrix output's elements (column-major) to write in place, or an `Any`
+    /// output's value. Holds what the block wrote last tick until it writes again.
+    pub fn out_mut<T: PortMut>(&mut self, port: Out<T>) -> T::Mut<'_> {
+        match self.outputs.get_mut(port.index()) {
+            Some(v) => T::slot(v),
+            None => T::missing(),
         }
     }
-    pub fn set_bool(&mut self, port: usize, b: bool) {
-        if let Some(Value::Bool(y)) = self.outputs.get_mut(port) {
-            *y = b;
+}
+
+/// How an input of a marker type is read (implemented for the markers of [`rexy_api::port`]).
+pub trait PortRead: PortType {
+    type Ref<'a>;
+    fn read(v: &Value) -> Self::Ref<'_>;
+}
+
+/// How an output of a marker type is written.
+pub trait PortWrite: PortType {
+    type Src<'a>;
+    fn write(dst: &mut Value, v: Self::Src<'_>);
+}
+
+/// Outputs that can be written in place: vectors and matrices (as elements), `Any`.
+pub trait PortMut: PortType {
+    type Mut<'a>;
+    fn slot(v: &mut Value) -> Self::Mut<'_>;
+    fn missing<'a>() -> Self::Mut<'a>;
+}
+
+macro_rules! scalar_port {
+    ($marker:ty, $t:ty, $as:ident, $variant:ident) => {
+        impl PortRead for $marker {
+            type Ref<'a> = $t;
+            fn read(v: &Value) -> $t {
+                v.$as()
+            }
         }
-    }
-    pub fn set_int(&mut self, port: usize, i: i64) {
-        if let Some(Value::Int(y)) = self.outputs.get_mut(port) {
-            *y = i;
+        impl PortWrite for $marker {
+            type Src<'a> = $t;
+            fn write(dst: &mut Value, x: $t) {
+                if let Value::$variant(y) = dst {
+                    *y = x;
+                }
+            }
         }
+    };
+}
+scalar_port!(Real, f64, as_real, Real);
+scalar_port!(Bool, bool, as_bool, Bool);
+scalar_port!(Int, i64, as_int, Int);
+
+/// A vector's, a matrix's (column-major) or a real's elements, to write in place.
+fn elements_mut(v: &mut Value) -> &mut [f64] {
+    match v {
+        Value::Vector(v) => v.as_mut_slice(),
+        Value::Matrix(m) => m.as_mut_slice(),
+        Value::Real(x) => std::slice::from_mut(x),
+        _ => &mut [],
     }
-    /// A vector (or matrix, column-major) output's elements, to write in place.
-    pub fn vector_mut(&mut self, port: usize) -> &mut [f64] {
-        match self.outputs.get_mut(port) {
-            Some(Value::Vector(v)) => v.as_mut_slice(),
-            Some(Value::Matrix(m)) => m.as_mut_slice(),
-            Some(Value::Real(x)) => std::slice::from_mut(x),
-            _ => &mut [],
+}
+
+macro_rules! slice_port {
+    ($marker:ty) => {
+        impl PortRead for $marker {
+            type Ref<'a> = &'a [f64];
+            fn read(v: &Value) -> &[f64] {
+                v.as_slice()
+            }
         }
-    }
-    /// Copies `src` into a vector output (as many elements as both have).
-    pub fn set_vector(&mut self, port: usize, src: &[f64]) {
-        let dst = self.vector_mut(port);
-        let n = dst.len().min(src.len());
-        dst[..n].copy_from_slice(&src[..n]);
-    }
-    pub fn matrix_mut(&mut self, port: usize) -> Option<&mut DMatrix<f64>> {
-        match self.outputs.get_mut(port) {
-            Some(Value::Matrix(m)) => Some(m),
-            _ => None,
+        impl PortWrite for $marker {
+            type Src<'a> = &'a [f64];
+            fn write(dst: &mut Value, src: &[f64]) {
+                let dst = elements_mut(dst);
+                let n = dst.len().min(src.len());
+                dst[..n].copy_from_slice(&src[..n]);
+            }
         }
+        impl PortMut for $marker {
+            type Mut<'a> = &'a mut [f64];
+            fn slot(v: &mut Value) -> &mut [f64] {
+                elements_mut(v)
+            }
+            fn missing<'a>() -> &'a mut [f64] {
+                &mut []
+            }
+        }
+    };
+}
+slice_port!(Vector);
+slice_port!(Matrix);
+
+impl PortRead for Any {
+    type Ref<'a> = &'a Value;
+    fn read(v: &Value) -> &Value {
+        v
+    }
+}
+impl PortWrite for Any {
+    type Src<'a> = &'a Value;
+    /// Copies without allocating when both have the same type and size (the loader sees to it).
+    fn write(dst: &mut Value, v: &Value) {
+        dst.copy_from(v);
+    }
+}
+impl PortMut for Any {
+    type Mut<'a> = Option<&'a mut Value>;
+    fn slot(v: &mut Value) -> Option<&mut Value> {
+        Some(v)
+    }
+    fn missing<'a>() -> Option<&'a mut Value> {
+        None
     }
 }
 
@@ -502,7 +440,7 @@ pub trait Block: Send + 'static {
         Self: Sized;
 
     /// Builds the block from its validated parameters: read files, size vector and matrix
-    /// ports ([`InitCtx::set_input_type`]), allocate every buffer `step` will need.
+    /// ports ([`InitCtx::set_input_type`] with their handles), allocate every buffer `step` will need.
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError>
     where
         Self: Sized;
@@ -519,13 +457,4 @@ pub trait Block: Send + 'static {
 
     /// Called once when the run ends, however it ends (duration reached, SIGINT, fault).
     fn exit(&mut self) {}
-}
-
-/// Default parameter checks shared by spec users (`rexy blocks`, docs).
-pub fn default_text(d: ParamDefault) -> String {
-    match d {
-        ParamDefault::Required => "required".into(),
-        ParamDefault::Optional => "optional".into(),
-        d => ParamValue::from_default(d).map(|v| v.to_toml_text()).unwrap_or_default(),
-    }
 }

@@ -1,10 +1,39 @@
-//! Load errors: every invalid input is reported as `FILE:LINE:COL: what is wrong`.
+//! Errors that point into a file: every invalid input is reported as `FILE:LINE:COL: what is
+//! wrong`, and [`Location`] is the one place that text is formatted (for the diagram's
+//! [`LoadError`], the block files' [`FileError`] and `InitError::File`).
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// `FILE:LINE:COL`, `FILE:LINE` when the column is unknown (0), or `FILE` when the line is (0).
+#[derive(Debug, Clone, Copy)]
+pub struct Location<'a> {
+    pub path: &'a Path,
+    /// 1-based; 0 when the error concerns the whole file.
+    pub line: usize,
+    /// 1-based; 0 when only the line is known.
+    pub col: usize,
+}
+
+impl<'a> Location<'a> {
+    pub fn new(path: &'a Path, line: usize, col: usize) -> Self {
+        Location { path, line, col }
+    }
+}
+
+impl fmt::Display for Location<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (self.line, self.col) {
+            (0, _) => write!(f, "{}", self.path.display()),
+            (l, 0) => write!(f, "{}:{l}", self.path.display()),
+            (l, c) => write!(f, "{}:{l}:{c}", self.path.display()),
+        }
+    }
+}
 
 /// An invalid diagram (or a file it loads). Displays as `FILE:LINE:COL: message`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}: {msg}", Location::new(file, *line, *col))]
 pub struct LoadError {
     pub file: PathBuf,
     /// 1-based; 0 when the error concerns the whole file.
@@ -13,13 +42,22 @@ pub struct LoadError {
     pub msg: String,
 }
 
-impl fmt::Display for LoadError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match (self.line, self.col) {
-            (0, _) => write!(f, "{}: {}", self.file.display(), self.msg),
-            (l, 0) => write!(f, "{}:{l}: {}", self.file.display(), self.msg),
-            (l, c) => write!(f, "{}:{l}:{c}: {}", self.file.display(), self.msg),
-        }
+/// A malformed file read by a block (a CSV table, a robot file). Displays as
+/// `FILE:LINE:COL: message`; becomes `InitError::File` with `?` in a block's `init`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}: {msg}", Location::new(path, *line, *col))]
+pub struct FileError {
+    pub path: PathBuf,
+    /// 1-based; 0 when the error concerns the whole file.
+    pub line: usize,
+    /// 1-based; 0 when only the line is known.
+    pub col: usize,
+    pub msg: String,
+}
+
+impl FileError {
+    pub fn new(path: &Path, line: usize, col: usize, msg: impl Into<String>) -> Self {
+        FileError { path: path.to_path_buf(), line, col, msg: msg.into() }
     }
 }
 

@@ -48,6 +48,11 @@ impl Reader {
 
 use crate::block::{Block, BlockSpec, InitCtx, InitError, Io, Kind, PortSpec, StepCtx};
 
+crate::ports! {
+    inputs OUTPORT_INPUTS { U: Any = PortSpec::new("u", Kind::Real, "the value to publish (any type)").required() }
+    outputs INPORT_OUTPUTS { Y: Any = PortSpec::new("y", Kind::Real, "the newest published value (the Outport input's type)") }
+}
+
 /// Spec of the `Outport` block: sends its input to every `Inport` of the same name.
 pub static OUTPORT_SPEC: BlockSpec = BlockSpec {
     name: "Outport",
@@ -56,7 +61,7 @@ pub static OUTPORT_SPEC: BlockSpec = BlockSpec {
 (REXYGEN pairs Outport and Inport blocks by name the same way). Every tick of the writing task \
 the Outport publishes its input through a wait-free triple buffer; it never waits. Its input may \
 be of any type; the Inport takes the same type.",
-    inputs: &[PortSpec::new("u", Kind::Real, "the value to publish (any type)").required()],
+    inputs: OUTPORT_INPUTS,
     outputs: &[],
     params: &[],
 };
@@ -71,7 +76,7 @@ until the first publication. It never waits and never allocates. In simulated ti
 released at the same instant run in priority order (highest first), so a faster, higher-priority \
 reader sees the value published by the writer's previous tick.",
     inputs: &[],
-    outputs: &[PortSpec::new("y", Kind::Real, "the newest published value (the Outport input's type)")],
+    outputs: INPORT_OUTPUTS,
     params: &[],
 };
 
@@ -93,7 +98,7 @@ impl Block for OutportBlock {
         Err(InitError::Other("Outport blocks are built by the diagram loader".into()))
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        let v = io.input(0);
+        let v = io.get(U);
         for w in &mut self.writers {
             w.publish(v);
         }
@@ -108,7 +113,7 @@ impl Block for InportBlock {
         Err(InitError::Other("Inport blocks are built by the diagram loader".into()))
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        if let Some(y) = io.output_mut(0) {
+        if let Some(y) = io.out_mut(Y) {
             self.reader.read_into(y);
         }
     }

@@ -2,8 +2,10 @@
 //!
 //! The core of rexy: everything a block diagram needs to exist and to run, and nothing about
 //! any particular block. It owns
-//! - the **block API** ([`block`], [`signal`], [`param`]): the [`Block`] trait, port and
-//!   parameter declarations, the values that flow along wires;
+//! - the **block API** ([`block`], [`signal`], [`param`], [`port`]): the [`Block`] trait, the
+//!   values that flow along wires, and, re-exported from the `rexy-api` crate, port and
+//!   parameter declarations and port handles ([`ports!`]);
+//! - the **block files** ([`table`]): the CSV table reader with `file:line:col` positions;
 //! - the **registry** ([`registry`]) mapping a type name (`INTEG`, `JOG`, ...) to a constructor;
 //! - the **diagram** ([`diagram`]): the TOML format, its validation with `file:line:col`
 //!   errors, execution order inside a task, and the built [`diagram::Plan`];
@@ -28,9 +30,14 @@ pub mod registry;
 pub mod scene;
 pub mod signal;
 pub mod stats;
+pub mod table;
 pub mod testing;
 
-pub use block::{Block, BlockSpec, InitCtx, InitError, Io, Kind, PortDefault, PortSpec, StepCtx};
+/// Port handles and their marker types (`rexy-api`'s).
+pub use rexy_api::port;
+pub use rexy_api::ports;
+
+pub use block::{Block, BlockSpec, In, InitCtx, InitError, Io, Kind, Out, PortDefault, PortSpec, StepCtx};
 pub use param::{ParamDefault, ParamKind, ParamSpec, ParamValue};
 pub use registry::Registry;
 pub use signal::{SignalType, Value};

@@ -5,53 +5,9 @@
 //! allocates. Vectors and matrices are `nalgebra` dynamic types sized once at load.
 
 use nalgebra::{DMatrix, DVector};
-use std::fmt;
+use rexy_api::spec::PortDefault;
 
-/// The type of a port, with its size for vectors and matrices.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum SignalType {
-    Bool,
-    Int,
-    Real,
-    /// A column vector of `f64` with a fixed length.
-    Vector(usize),
-    /// A matrix of `f64` with fixed rows and columns.
-    Matrix(usize, usize),
-}
-
-impl SignalType {
-    /// A zero value of this type (false, 0, 0.0, zero vector or matrix).
-    pub fn zero(self) -> Value {
-        match self {
-            SignalType::Bool => Value::Bool(false),
-            SignalType::Int => Value::Int(0),
-            SignalType::Real => Value::Real(0.0),
-            SignalType::Vector(n) => Value::Vector(DVector::zeros(n)),
-            SignalType::Matrix(r, c) => Value::Matrix(DMatrix::zeros(r, c)),
-        }
-    }
-
-    /// Number of `f64`-sized scalars in a value of this type.
-    pub fn scalar_count(self) -> usize {
-        match self {
-            SignalType::Bool | SignalType::Int | SignalType::Real => 1,
-            SignalType::Vector(n) => n,
-            SignalType::Matrix(r, c) => r * c,
-        }
-    }
-}
-
-impl fmt::Display for SignalType {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SignalType::Bool => write!(f, "bool"),
-            SignalType::Int => write!(f, "int"),
-            SignalType::Real => write!(f, "real"),
-            SignalType::Vector(n) => write!(f, "vector[{n}]"),
-            SignalType::Matrix(r, c) => write!(f, "matrix[{r}x{c}]"),
-        }
-    }
-}
+pub use rexy_api::signal::SignalType;
 
 /// A signal value. Its variant and size never change after load.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,6 +20,29 @@ pub enum Value {
 }
 
 impl Value {
+    /// A zero value of type `ty` (false, 0, 0.0, zero vector or matrix).
+    pub fn zero(ty: SignalType) -> Value {
+        match ty {
+            SignalType::Bool => Value::Bool(false),
+            SignalType::Int => Value::Int(0),
+            SignalType::Real => Value::Real(0.0),
+            SignalType::Vector(n) => Value::Vector(DVector::zeros(n)),
+            SignalType::Matrix(r, c) => Value::Matrix(DMatrix::zeros(r, c)),
+        }
+    }
+
+    /// The value an unconnected input of type `ty` whose port declares `default` carries.
+    pub fn unconnected(default: PortDefault, ty: SignalType) -> Value {
+        match (ty, default) {
+            (SignalType::Bool, PortDefault::Bool(b)) => Value::Bool(b),
+            (SignalType::Int, PortDefault::Int(i)) => Value::Int(i),
+            (SignalType::Real, PortDefault::Real(x)) => Value::Real(x),
+            (SignalType::Real, PortDefault::Int(i)) => Value::Real(i as f64),
+            (SignalType::Vector(n), PortDefault::Real(x)) => Value::Vector(DVector::from_element(n, x)),
+            _ => Value::zero(ty),
+        }
+    }
+
     pub fn signal_type(&self) -> SignalType {
         match self {
             Value::Bool(_) => SignalType::Bool,

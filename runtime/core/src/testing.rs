@@ -2,22 +2,32 @@
 //! read its outputs. Used by the block crates' unit tests.
 //!
 //! ```
-//! # use rexy_runtime::{testing::Harness, Block, BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx};
+//! # use rexy_runtime::{testing::Harness, Block, BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx, ports};
 //! # struct Double;
+//! # ports! {
+//! #     inputs INPUTS { U: Real = PortSpec::real("u", "") }
+//! #     outputs OUTPUTS { Y: Real = PortSpec::real("y", "") }
+//! # }
 //! # static SPEC: BlockSpec = BlockSpec { name: "DOUBLE", summary: "", doc: "",
-//! #     inputs: &[PortSpec::real("u", "")], outputs: &[PortSpec::real("y", "")], params: &[] };
+//! #     inputs: INPUTS, outputs: OUTPUTS, params: &[] };
 //! # impl Block for Double {
 //! #     fn spec() -> &'static BlockSpec { &SPEC }
 //! #     fn init(_: &mut InitCtx<'_>) -> Result<Self, InitError> { Ok(Double) }
-//! #     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) { let u = io.real(0); io.set_real(0, 2.0 * u) }
+//! #     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) { let u = io.get(U); io.set(Y, 2.0 * u) }
 //! # }
 //! let mut h = Harness::new::<Double>(&[], 0.01).unwrap();
 //! h.set_real("u", 1.5);
 //! h.step();
 //! assert_eq!(h.real("y"), 3.0);
+//! // or through the block's handles:
+//! h.set_input(U, rexy_runtime::Value::Real(2.0));
+//! h.step();
+//! assert_eq!(h.get(Y), 4.0);
 //! ```
 
-use crate::block::{Block, BlockSpec, DiskFiles, FileSource, InitCtx, InitError, Io, StepCtx, params_with_defaults};
+use crate::block::{
+    Block, BlockSpec, DiskFiles, FileSource, In, InitCtx, InitError, Io, Out, PortRead, StepCtx, params_with_defaults,
+};
 use crate::param::ParamValue;
 use crate::signal::{SignalType, Value};
 use std::path::Path;
@@ -53,8 +63,9 @@ impl Harness {
         let (input_types, output_types) =
             ctx.port_types().map_err(|p| InitError::Other(format!("port `{p}` was not sized by init")))?;
         // Inputs start at the value an unconnected input carries in a diagram.
-        let mut signals: Vec<Value> = input_types.iter().zip(spec.inputs).map(|(t, p)| p.default.value(*t)).collect();
-        signals.extend(output_types.iter().map(|t| t.zero()));
+        let mut signals: Vec<Value> =
+            input_types.iter().zip(spec.inputs).map(|(t, p)| Value::unconnected(p.default, *t)).collect();
+        signals.extend(output_types.iter().map(|t| Value::zero(*t)));
         let inputs = (0..input_types.len()).collect();
         let mut h = Harness {
             block: Box::new(block),
@@ -94,6 +105,14 @@ impl Harness {
     pub fn set_vector(&mut self, name: &str, v: &[f64]) {
         self.set(name, Value::Vector(nalgebra::DVector::from_column_slice(v)));
     }
+    /// Sets an input through the block's handle.
+    ///
+    /// # Panics
+    /// When `v`'s type is not the input's.
+    pub fn set_input<T>(&mut self, port: In<T>, v: Value) {
+        let name = self.spec.inputs.get(port.index()).map_or("?", |p| p.name);
+        self.set(name, v);
+    }
 
     /// Steps the block once (then its `update`), and advances the tick.
     pub fn step(&mut self) {
@@ -122,5 +141,10 @@ impl Harness {
     }
     pub fn vector(&self, name: &str) -> &[f64] {
         self.output(name).as_slice()
+    }
+    /// An output through the block's handle, read as `Io` reads inputs (`f64`, `&[f64]`, ...).
+    pub fn get<T: PortRead>(&self, port: Out<T>) -> T::Ref<'_> {
+        let i = self.input_types.len() + port.index();
+        T::read(self.signals.get(i).unwrap_or(&crate::block::MISSING))
     }
 }

@@ -270,7 +270,7 @@ impl McapRecorder {
                     f,
                     every: opts.scene_period_ns.div_ceil(task.period_ns.max(1)).max(1),
                     counter: 0,
-                    values: b.outputs.iter().map(|(_, ty)| ty.zero()).collect(),
+                    values: b.outputs.iter().map(|(_, ty)| Value::zero(*ty)).collect(),
                     items: Vec::new(),
                     frames_channels: BTreeMap::new(),
                     scene_channel: None,

@@ -7,43 +7,46 @@ use rexy_runtime::block::DiskFiles;
 use rexy_runtime::diagram::load_str;
 use rexy_runtime::exec::{RunOptions, run_sim};
 use rexy_runtime::param::{ParamDefault, ParamKind, ParamSpec};
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, Registry, SignalType, StepCtx};
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, Registry, SignalType, StepCtx, ports};
 use std::path::Path;
 
 /// y = number of ticks; V = [t, sin t, cos t].
 struct Ramp(f64);
-static RAMP: BlockSpec = BlockSpec {
-    name: "RAMP",
-    summary: "test ramp",
-    doc: "",
-    inputs: &[],
-    outputs: &[PortSpec::real("y", "ticks"), PortSpec::vector("V", "3", "trig")],
-    params: &[],
-};
+impl Ramp {
+    ports! { outputs OUTPUTS { Y: Real = PortSpec::real("y", "ticks"), V: Vector = PortSpec::vector("V", "3", "trig") } }
+}
+static RAMP: BlockSpec =
+    BlockSpec { name: "RAMP", summary: "test ramp", doc: "", inputs: &[], outputs: Ramp::OUTPUTS, params: &[] };
 impl Block for Ramp {
     fn spec() -> &'static BlockSpec {
         &RAMP
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
-        ctx.set_output_type("V", SignalType::Vector(3));
+        ctx.set_output_type(Self::V, SignalType::Vector(3));
         Ok(Ramp(0.0))
     }
     fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
         self.0 += 1.0;
         let t = ctx.t_ns as f64 * 1e-9;
-        io.set_real(0, self.0);
-        io.set_vector(1, &[t, t.sin(), t.cos()]);
+        io.set(Self::Y, self.0);
+        io.set(Self::V, &[t, t.sin(), t.cos()]);
     }
 }
 
 /// y = k · u · (number of bytes of `file`)
 struct Scale(f64);
+impl Scale {
+    ports! {
+        inputs INPUTS { U: Real = PortSpec::real("u", "input") }
+        outputs OUTPUTS { Y: Real = PortSpec::real("y", "k u len(file)") }
+    }
+}
 static SCALE: BlockSpec = BlockSpec {
     name: "SCALE",
     summary: "test gain read partly from a file",
     doc: "",
-    inputs: &[PortSpec::real("u", "input")],
-    outputs: &[PortSpec::real("y", "k u len(file)")],
+    inputs: Scale::INPUTS,
+    outputs: Scale::OUTPUTS,
     params: &[
         ParamSpec::new("k", ParamKind::Real, ParamDefault::Real(1.0), "gain"),
         ParamSpec::new("file", ParamKind::File, ParamDefault::Str(""), "a file"),
@@ -59,8 +62,8 @@ impl Block for Scale {
         Ok(Scale(k * n as f64))
     }
     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
-        let u = io.real(0);
-        io.set_real(0, self.0 * u);
+        let u = io.get(Self::U);
+        io.set(Self::Y, self.0 * u);
     }
 }
 

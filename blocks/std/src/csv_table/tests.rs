@@ -30,7 +30,7 @@ fn parses_header_comments_blank_lines_and_flags() {
     let t = parse(Path::new("s.csv"), text.as_bytes()).unwrap();
     assert_eq!(t.names, ["t", "dX", "ENABLE"]);
     assert_eq!(t.header_line, 3);
-    assert_eq!(t.rows, [vec![0.0, 0.5, 1.0], vec![1.5, -1e-3, 0.0]]);
+    assert_eq!(t.rows().collect::<Vec<_>>(), [[0.0, 0.5, 1.0], [1.5, -1e-3, 0.0]]);
     assert_eq!(t.lines, [5, 7]);
 }
 
@@ -38,7 +38,7 @@ fn parses_header_comments_blank_lines_and_flags() {
 fn crlf_line_ends_and_a_byte_order_mark_are_accepted() {
     let t = parse(Path::new("s.csv"), "\u{feff}t,dX\r\n0,1\r\n1,2\r\n".as_bytes()).unwrap();
     assert_eq!(t.names, ["t", "dX"]);
-    assert_eq!(t.rows, [vec![0.0, 1.0], vec![1.0, 2.0]]);
+    assert_eq!(t.rows().collect::<Vec<_>>(), [[0.0, 1.0], [1.0, 2.0]]);
 }
 
 #[test]

@@ -537,7 +537,7 @@ impl Loader<'_> {
                 for (tj, u) in tasks.iter().enumerate() {
                     for (bj, c) in u.blocks.iter().enumerate() {
                         if matches!(c.role, Role::Inport) && c.name == b.name {
-                            let (w, r) = handoff::channel(&ty.zero());
+                            let (w, r) = handoff::channel(&Value::zero(ty));
                             ws.push(w);
                             readers.insert((tj, bj), r);
                         }
@@ -589,7 +589,7 @@ impl Loader<'_> {
             for &bi in &order {
                 first_out[bi] = signals.len();
                 for ty in &t.blocks[bi].out_types {
-                    signals.push(ty.unwrap_or(SignalType::Real).zero());
+                    signals.push(Value::zero(ty.unwrap_or(SignalType::Real)));
                 }
             }
             let mut inputs: Vec<Vec<usize>> = vec![Vec::new(); t.blocks.len()];
@@ -599,7 +599,7 @@ impl Loader<'_> {
                         Some(l) => first_out[l.src.0] + l.src.1,
                         None => {
                             let ty = b.in_types[pi].unwrap_or(SignalType::Real);
-                            signals.push(p.default.value(ty));
+                            signals.push(Value::unconnected(p.default, ty));
                             signals.len() - 1
                         }
                     };

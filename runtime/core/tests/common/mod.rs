@@ -5,17 +5,18 @@ use rexy_runtime::block::{BlockSpec, InitCtx, InitError, Io, PortSpec, StepCtx};
 use rexy_runtime::param::{ParamDefault, ParamKind, ParamSpec};
 use rexy_runtime::record::{RunRecorder, TaskLayout, TaskRecorder, TickInfo};
 use rexy_runtime::stats::RunStats;
-use rexy_runtime::{Block, Registry, SignalType, Value};
+use rexy_runtime::{Block, Registry, SignalType, Value, ports};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 pub struct TConst(f64);
+ports! { outputs ONE_Y { Y: Real = PortSpec::real("y", "value") } }
 static TCONST: BlockSpec = BlockSpec {
     name: "TCONST",
     summary: "test constant",
     doc: "",
     inputs: &[],
-    outputs: &[PortSpec::real("y", "value")],
+    outputs: ONE_Y,
     params: &[ParamSpec::new("value", ParamKind::Real, ParamDefault::Real(1.0), "the value")],
 };
 impl Block for TConst {
@@ -26,18 +27,24 @@ impl Block for TConst {
         Ok(TConst(ctx.real("value")))
     }
     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
-        io.set_real(0, self.0);
+        io.set(Y, self.0);
     }
 }
 
 /// y = k u, with a required parameter `k` in [-100, 100] and an optional `mode`.
 pub struct TGain(f64);
+impl TGain {
+    ports! {
+        inputs INPUTS { U: Real = PortSpec::real("u", "input") }
+        outputs OUTPUTS { Y: Real = PortSpec::real("y", "k u") }
+    }
+}
 static TGAIN: BlockSpec = BlockSpec {
     name: "TGAIN",
     summary: "test gain",
     doc: "",
-    inputs: &[PortSpec::real("u", "input")],
-    outputs: &[PortSpec::real("y", "k u")],
+    inputs: TGain::INPUTS,
+    outputs: TGain::OUTPUTS,
     params: &[
         ParamSpec::new("k", ParamKind::Real, ParamDefault::Required, "gain").min(-100.0).max(100.0),
         ParamSpec::new("mode", ParamKind::Choice(&["fast", "slow"]), ParamDefault::Str("fast"), "mode"),
@@ -51,21 +58,21 @@ impl Block for TGain {
         Ok(TGain(ctx.real("k")))
     }
     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
-        let u = io.real(0);
-        io.set_real(0, self.0 * u);
+        let u = io.get(Self::U);
+        io.set(Self::Y, self.0 * u);
     }
 }
 
 /// y = u1 + u2; u2 is required.
 pub struct TSum;
-static TSUM: BlockSpec = BlockSpec {
-    name: "TSUM",
-    summary: "test sum",
-    doc: "",
-    inputs: &[PortSpec::real("u1", "a"), PortSpec::real("u2", "b").required()],
-    outputs: &[PortSpec::real("y", "u1 + u2")],
-    params: &[],
-};
+impl TSum {
+    ports! {
+        inputs INPUTS { U1: Real = PortSpec::real("u1", "a"), U2: Real = PortSpec::real("u2", "b").required() }
+        outputs OUTPUTS { Y: Real = PortSpec::real("y", "u1 + u2") }
+    }
+}
+static TSUM: BlockSpec =
+    BlockSpec { name: "TSUM", summary: "test sum", doc: "", inputs: TSum::INPUTS, outputs: TSum::OUTPUTS, params: &[] };
 impl Block for TSum {
     fn spec() -> &'static BlockSpec {
         &TSUM
@@ -74,21 +81,16 @@ impl Block for TSum {
         Ok(TSum)
     }
     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
-        let y = io.real(0) + io.real(1);
-        io.set_real(0, y);
+        let y = io.get(Self::U1) + io.get(Self::U2);
+        io.set(Self::Y, y);
     }
 }
 
 /// Counts its ticks: y = number of steps so far (1 at the first tick).
 pub struct TCount(f64);
-static TCOUNT: BlockSpec = BlockSpec {
-    name: "TCOUNT",
-    summary: "test counter",
-    doc: "",
-    inputs: &[],
-    outputs: &[PortSpec::real("y", "steps")],
-    params: &[],
-};
+static TCOUNT: BlockSpec =
+    BlockSpec { name: "TCOUNT", summary: "test counter", doc: "", inputs: &[], outputs: STEPS, params: &[] };
+ports! { outputs STEPS { STEPS_Y: Real = PortSpec::real("y", "steps") } }
 impl Block for TCount {
     fn spec() -> &'static BlockSpec {
         &TCOUNT
@@ -98,7 +100,7 @@ impl Block for TCount {
     }
     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
         self.0 += 1.0;
-        io.set_real(0, self.0);
+        io.set(STEPS_Y, self.0);
     }
     fn reset(&mut self) {
         self.0 = 0.0;
@@ -107,12 +109,18 @@ impl Block for TCount {
 
 /// Unit delay: y_k = u_{k-1} (input without feedthrough, latched in `update`).
 pub struct TDelay(f64);
+impl TDelay {
+    ports! {
+        inputs INPUTS { U: Real = PortSpec::real("u", "input").no_feedthrough() }
+        outputs OUTPUTS { Y: Real = PortSpec::real("y", "previous input") }
+    }
+}
 static TDELAY: BlockSpec = BlockSpec {
     name: "TDELAY",
     summary: "test unit delay",
     doc: "",
-    inputs: &[PortSpec::real("u", "input").no_feedthrough()],
-    outputs: &[PortSpec::real("y", "previous input")],
+    inputs: TDelay::INPUTS,
+    outputs: TDelay::OUTPUTS,
     params: &[],
 };
 impl Block for TDelay {
@@ -123,21 +131,27 @@ impl Block for TDelay {
         Ok(TDelay(0.0))
     }
     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
-        io.set_real(0, self.0);
+        io.set(Self::Y, self.0);
     }
     fn update(&mut self, _: &StepCtx, io: &Io<'_>) {
-        self.0 = io.real(0);
+        self.0 = io.get(Self::U);
     }
 }
 
 /// Vector pass-through with size `n`: y = 2 v.
 pub struct TVec;
+impl TVec {
+    ports! {
+        inputs INPUTS { V: Vector = PortSpec::vector("v", "n", "input") }
+        outputs OUTPUTS { Y: Vector = PortSpec::vector("y", "n", "2 v") }
+    }
+}
 static TVEC: BlockSpec = BlockSpec {
     name: "TVEC",
     summary: "test vector",
     doc: "",
-    inputs: &[PortSpec::vector("v", "n", "input")],
-    outputs: &[PortSpec::vector("y", "n", "2 v")],
+    inputs: TVec::INPUTS,
+    outputs: TVec::OUTPUTS,
     params: &[ParamSpec::new("n", ParamKind::Int, ParamDefault::Int(3), "size").min(1.0)],
 };
 impl Block for TVec {
@@ -146,18 +160,18 @@ impl Block for TVec {
     }
     fn init(ctx: &mut InitCtx<'_>) -> Result<Self, InitError> {
         let n = ctx.int("n") as usize;
-        ctx.set_input_type("v", SignalType::Vector(n));
-        ctx.set_output_type("y", SignalType::Vector(n));
+        ctx.set_input_type(Self::V, SignalType::Vector(n));
+        ctx.set_output_type(Self::Y, SignalType::Vector(n));
         Ok(TVec)
     }
     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
         let mut buf = [0.0; 16];
-        let v = io.vector(0);
+        let v = io.get(Self::V);
         let n = v.len().min(16);
         for i in 0..n {
             buf[i] = 2.0 * v[i];
         }
-        io.set_vector(0, &buf[..n]);
+        io.set(Self::Y, &buf[..n]);
     }
 }
 
@@ -168,7 +182,7 @@ static TPANIC: BlockSpec = BlockSpec {
     summary: "test panicking block",
     doc: "",
     inputs: &[],
-    outputs: &[PortSpec::real("y", "steps")],
+    outputs: STEPS,
     params: &[ParamSpec::new("at", ParamKind::Int, ParamDefault::Int(5), "tick")],
 };
 impl Block for TPanic {
@@ -183,7 +197,7 @@ impl Block for TPanic {
             panic!("test block panics on purpose");
         }
         self.1 += 1.0;
-        io.set_real(0, self.1);
+        io.set(STEPS_Y, self.1);
     }
 }
 
@@ -214,6 +228,8 @@ impl Block for TSleep {
     }
 }
 
+ports! { outputs SUM { SUM_Y: Real = PortSpec::real("y", "sum") } }
+
 pub static EXITS: AtomicUsize = AtomicUsize::new(0);
 
 /// Reads a file of numbers, one per line; outputs their sum. A non-number is an error with
@@ -224,7 +240,7 @@ static TFILE: BlockSpec = BlockSpec {
     summary: "test file reader",
     doc: "",
     inputs: &[],
-    outputs: &[PortSpec::real("y", "sum")],
+    outputs: SUM,
     params: &[ParamSpec::new("file", ParamKind::File, ParamDefault::Required, "numbers")],
 };
 impl Block for TFile {
@@ -247,7 +263,7 @@ impl Block for TFile {
         Ok(TFile(sum))
     }
     fn step(&mut self, _: &StepCtx, io: &mut Io<'_>) {
-        io.set_real(0, self.0);
+        io.set(SUM_Y, self.0);
     }
     fn exit(&mut self) {
         EXITS.fetch_add(1, Ordering::SeqCst);

@@ -71,7 +71,7 @@ pub fn plan(tasks: &[(&str, u64, usize)], with_scene: bool) -> Plan {
         for j in 0..*nblocks {
             let start = signals.len();
             for t in OUTPUTS {
-                signals.push(t.zero());
+                signals.push(Value::zero(t));
             }
             blocks.push(BlockInstance {
                 name: format!("b{j}"),

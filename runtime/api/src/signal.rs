@@ -1,0 +1,39 @@
+//! [`SignalType`]: the type of a port with its size, fixed when the diagram loads. The values
+//! themselves (`Value`, holding nalgebra vectors and matrices) live in `rexy-runtime`.
+
+use std::fmt;
+
+/// The type of a port, with its size for vectors and matrices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SignalType {
+    Bool,
+    Int,
+    Real,
+    /// A column vector of `f64` with a fixed length.
+    Vector(usize),
+    /// A matrix of `f64` with fixed rows and columns.
+    Matrix(usize, usize),
+}
+
+impl SignalType {
+    /// Number of `f64`-sized scalars in a value of this type.
+    pub fn scalar_count(self) -> usize {
+        match self {
+            SignalType::Bool | SignalType::Int | SignalType::Real => 1,
+            SignalType::Vector(n) => n,
+            SignalType::Matrix(r, c) => r * c,
+        }
+    }
+}
+
+impl fmt::Display for SignalType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SignalType::Bool => write!(f, "bool"),
+            SignalType::Int => write!(f, "int"),
+            SignalType::Real => write!(f, "real"),
+            SignalType::Vector(n) => write!(f, "vector[{n}]"),
+            SignalType::Matrix(r, c) => write!(f, "matrix[{r}x{c}]"),
+        }
+    }
+}

@@ -8,7 +8,7 @@ use super::format::{BlockSection, DiagramFile, LinkSection, TaskSection};
 use super::order::execution_order;
 use super::{BlockInstance, Plan, TaskPlan};
 use crate::block::{Block, BlockSpec, DiskFiles, FileSource, InitCtx, InitError, LoadedFile, PortDefault};
-use crate::error::{LoadError, line_col};
+use crate::error::{LoadError, Location, line_col};
 use crate::handoff::{self, INPORT_SPEC, InportBlock, OUTPORT_SPEC, OutportBlock, Reader, Writer};
 use crate::param::{ParamDefault, ParamKind, ParamSpec, ParamValue};
 use crate::registry::{Registry, closest};
@@ -545,9 +545,8 @@ impl Loader<'_> {
                 }
                 if ws.is_empty() {
                     warnings.push(format!(
-                        "{}:{}: Outport `{}` in task `{}` has no Inport of the same name: nobody reads it",
-                        self.path.display(),
-                        self.line(&b.span),
+                        "{}: Outport `{}` in task `{}` has no Inport of the same name: nobody reads it",
+                        Location::new(self.path, self.line(&b.span), 0),
                         b.name,
                         t.name
                     ));

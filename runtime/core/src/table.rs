@@ -18,14 +18,16 @@
 //! assert!(rd.next_row().is_none());
 //! ```
 //!
-//! **Speed.** One `csv_core` reader parses the whole file, field by field, straight from the
+//! **Speed.** One `csv_core` reader parses the whole file, record by record, straight from the
 //! bytes (no per-row reader, no copy of the file); records are reused, so reading a row
 //! allocates nothing once the buffers have grown. The csv crate reports only where a record
-//! starts, so positions come from the bytes each field consumed: line and column are tracked
-//! in one pass over the text, never by rescanning it.
+//! starts, not where its fields do, so positions are derived: in a record without quotes a
+//! field's bytes are the file's, so its offset follows from the field ends; a record with
+//! quotes is read again field by field. Lines and columns are tracked in one pass over the
+//! text, never by rescanning it.
 
 use crate::error::FileError;
-use csv_core::ReadFieldResult;
+use csv_core::{ReadFieldResult, ReadRecordResult};
 use std::path::Path;
 
 /// One record of a table: its cells (trimmed, unquoted) and where each starts.
@@ -101,9 +103,12 @@ pub struct TableReader<'t> {
     at: usize,
     line: usize,
     col: usize,
-    /// `rdr`'s output buffer (one field).
-    field: Vec<u8>,
-    /// Byte offset of each cell of the record being read.
+    /// `rdr`'s output: the record's fields, unquoted, one after the other, and where each ends.
+    out: Vec<u8>,
+    ends: Vec<usize>,
+    /// Reads a record with quotes again, field by field, for the fields' offsets.
+    fields: csv_core::Reader,
+    /// Byte offset of each field (then cell) of the record being read.
     offs: Vec<usize>,
     record: Record,
     header: Record,
@@ -129,7 +134,9 @@ impl<'t> TableReader<'t> {
             at: 0,
             line: 1,
             col: 1,
-            field: vec![0; 256],
+            out: vec![0; 1024],
+            ends: vec![0; 64],
+            fields: csv_core::Reader::new(),
             offs: Vec::new(),
             record: Record::default(),
             header: Record::default(),
@@ -185,72 +192,108 @@ impl<'t> TableReader<'t> {
         loop {
             self.record.clear();
             self.offs.clear();
-            loop {
-                let first = self.offs.is_empty();
-                // `rdr` skips blank lines and `#` lines before a record: step over them too.
-                let start = if first { self.skip_ignored(self.pos) } else { self.pos };
-                let Some((record_end, n)) = self.read_field() else { return false };
-                let at = start + self.bytes[start..].iter().take_while(|b| matches!(b, b' ' | b'\t')).count();
-                if first && self.bytes.get(at) == Some(&b'#') {
-                    // An indented comment: drop the rest of the line.
-                    while let Some((false, _)) = self.read_field() {}
-                    break;
-                }
-                let cell = std::str::from_utf8(&self.field[..n]).unwrap_or_default().trim();
+            // `rdr` skips blank lines and `#` lines before a record: step over them too.
+            let start = self.skip_ignored(self.pos);
+            let Some((nout, nends)) = self.read_raw() else { return false };
+            let blanks = |b: &[u8]| b.iter().take_while(|b| matches!(b, b' ' | b'\t')).count();
+            if self.bytes.get(start + blanks(&self.bytes[start..])) == Some(&b'#') {
+                continue; // an indented comment
+            }
+            let mut end = self.pos.max(start);
+            while end > start && matches!(self.bytes[end - 1], b'\n' | b'\r') {
+                end -= 1;
+            }
+            // The usual record: one line of ASCII without quotes (one pass to tell).
+            let plain = self.bytes[start..end].iter().all(|&b| b.is_ascii() && b != b'"' && b != b'\n');
+            let quoted = !plain && self.bytes[start..end].contains(&b'"');
+            if quoted {
+                self.field_offsets(start);
+            }
+            let text = std::str::from_utf8(&self.out[..nout]).unwrap_or_default();
+            let mut from = 0;
+            for k in 0..nends {
+                let field = text.get(from..self.ends[k]).unwrap_or_default();
+                let cell = field.trim();
+                let at = match self.offs.get(k) {
+                    Some(&o) if quoted => o + blanks(&self.bytes[o..]),
+                    // The field's bytes are the file's, after `k` one-byte delimiters.
+                    _ => start + from + k + (field.len() - field.trim_start().len()),
+                };
                 self.record.text.push_str(cell);
                 self.record.ends.push(self.record.text.len());
-                self.offs.push(at);
-                if record_end {
-                    let mut end = self.pos.max(start);
-                    while end > start && matches!(self.bytes[end - 1], b'\n' | b'\r') {
-                        end -= 1;
-                    }
-                    self.locate(end);
-                    if self.record.is_blank() {
-                        break;
-                    }
-                    return true;
+                match self.offs.get_mut(k) {
+                    Some(o) => *o = at,
+                    None => self.offs.push(at),
                 }
+                from = self.ends[k];
+            }
+            self.offs.truncate(nends);
+            self.locate(end, plain);
+            if !self.record.is_blank() {
+                return true;
             }
         }
     }
 
-    /// The positions of the record's cells (at `self.offs`) and of its `end`.
-    fn locate(&mut self, end: usize) {
+    /// One record into `self.out` and `self.ends`: `(bytes, fields)`, `None` at the end.
+    fn read_raw(&mut self) -> Option<(usize, usize)> {
+        let (mut nout, mut nends) = (0, 0);
+        loop {
+            let input = &self.bytes[self.pos..];
+            let (res, nin, o, e) = self.rdr.read_record(input, &mut self.out[nout..], &mut self.ends[nends..]);
+            self.pos += nin;
+            nout += o;
+            nends += e;
+            match res {
+                ReadRecordResult::Record => return Some((nout, nends)),
+                ReadRecordResult::End => return None,
+                ReadRecordResult::OutputFull => self.out.resize(2 * self.out.len(), 0),
+                ReadRecordResult::OutputEndsFull => self.ends.resize(2 * self.ends.len(), 0),
+                // The whole input was consumed: the next call, with no input, ends the record.
+                ReadRecordResult::InputEmpty if !input.is_empty() => {}
+                ReadRecordResult::InputEmpty => return None,
+            }
+        }
+    }
+
+    /// The offset where each field of the record starting at `start` (and read up to
+    /// `self.pos`) begins, into `self.offs`: the record read again, field by field.
+    fn field_offsets(&mut self, start: usize) {
+        self.fields.reset();
+        let mut p = start;
+        let mut scratch = [0u8; 256];
+        self.offs.push(p);
+        loop {
+            let input = &self.bytes[p..self.pos];
+            let (res, nin, _) = self.fields.read_field(input, &mut scratch);
+            p += nin;
+            match res {
+                ReadFieldResult::Field { record_end: false } => self.offs.push(p),
+                ReadFieldResult::OutputFull => {}
+                ReadFieldResult::InputEmpty if !input.is_empty() => {}
+                _ => return,
+            }
+        }
+    }
+
+    /// The positions of the record's cells (at `self.offs`) and of its `end`; `plain`: the
+    /// record is one line of ASCII.
+    fn locate(&mut self, end: usize, plain: bool) {
         let Some(&first) = self.offs.first() else { return };
         let (line, col) = self.track(first);
-        let span = &self.bytes[first..end.max(first)];
-        if span.is_ascii() && !span.contains(&b'\n') {
-            // One line of ASCII (the usual record): columns are byte distances.
+        let len = end.saturating_sub(first);
+        if plain {
+            // Columns are byte distances.
             self.record.pos.extend(self.offs.iter().map(|&o| (line, col + (o - first))));
-            self.record.end = (line, col + span.len());
-            self.at = first + span.len();
-            self.col = col + span.len();
+            self.record.end = (line, col + len);
+            self.at = first + len;
+            self.col = col + len;
         } else {
             for k in 0..self.offs.len() {
                 let p = self.track(self.offs[k]);
                 self.record.pos.push(p);
             }
             self.record.end = self.track(end);
-        }
-    }
-
-    /// One field into `self.field`: `(record_end, length)`, `None` at the end of the input.
-    fn read_field(&mut self) -> Option<(bool, usize)> {
-        let mut n = 0;
-        loop {
-            let input = &self.bytes[self.pos..];
-            let (res, nin, nout) = self.rdr.read_field(input, &mut self.field[n..]);
-            self.pos += nin;
-            n += nout;
-            match res {
-                ReadFieldResult::Field { record_end } => return Some((record_end, n)),
-                ReadFieldResult::End => return None,
-                ReadFieldResult::OutputFull => self.field.resize(2 * self.field.len(), 0),
-                // The whole input was consumed: the next call, with no input, ends the field.
-                ReadFieldResult::InputEmpty if !input.is_empty() => {}
-                ReadFieldResult::InputEmpty => return None,
-            }
         }
     }
 
@@ -343,6 +386,13 @@ mod tests {
         assert_eq!(r[0], [cell("a, b", 1, 1), cell("é", 1, 8)]);
         assert_eq!(r[1], [cell("x\"y", 2, 1), cell("é", 2, 8), cell("z", 2, 12)]);
         assert_eq!(r[2], [cell("q", 4, 1), cell("multi\nline", 4, 3), cell("w", 5, 7)]);
+    }
+
+    #[test]
+    fn quoted_fields_anywhere_keep_every_cell_position() {
+        let r = rows("a,b,c\n  \"x\" , y,\"\"\"q\"\"\"\n1,\"2\n2\",\" 3\"\n");
+        assert_eq!(r[1], [cell("\"x\"", 2, 3), cell("y", 2, 9), cell("\"q\"", 2, 11)]);
+        assert_eq!(r[2], [cell("1", 3, 1), cell("2\n2", 3, 3), cell("3", 4, 4)]);
     }
 
     #[test]

@@ -94,7 +94,6 @@ impl Record {
 
 /// Reads a CSV table row by row; the header row is read by [`TableReader::new`].
 pub struct TableReader<'t> {
-    path: &'t Path,
     bytes: &'t [u8],
     rdr: csv_core::Reader,
     /// Bytes consumed by `rdr`.
@@ -117,7 +116,7 @@ pub struct TableReader<'t> {
 impl<'t> TableReader<'t> {
     /// Checks that `bytes` are UTF-8 text (a byte-order mark is skipped), reads the header row
     /// and checks that no column name appears twice.
-    pub fn new(path: &'t Path, bytes: &'t [u8]) -> Result<Self, FileError> {
+    pub fn new(path: &Path, bytes: &'t [u8]) -> Result<Self, FileError> {
         let text = std::str::from_utf8(bytes).map_err(|e| {
             let before = &bytes[..e.valid_up_to()];
             let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
@@ -127,7 +126,6 @@ impl<'t> TableReader<'t> {
         // A byte-order mark (spreadsheets write one) is not part of the first column's name.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut rd = TableReader {
-            path,
             bytes: text.as_bytes(),
             rdr: csv_core::ReaderBuilder::new().comment(Some(b'#')).build(),
             pos: 0,
@@ -166,9 +164,6 @@ impl<'t> TableReader<'t> {
         Ok(rd)
     }
 
-    pub fn path(&self) -> &'t Path {
-        self.path
-    }
     /// The header row: the column names and where they are.
     pub fn header(&self) -> &Record {
         &self.header
@@ -176,10 +171,6 @@ impl<'t> TableReader<'t> {
     /// Index of the column named `name`.
     pub fn column(&self, name: &str) -> Option<usize> {
         self.header.cells().position(|c| c == name)
-    }
-    /// The column names, joined with `, ` (for messages).
-    pub fn names(&self) -> String {
-        self.header.cells().collect::<Vec<_>>().join(", ")
     }
 
     /// The next data row (comment and blank lines skipped), `None` at the end of the file.

@@ -11,7 +11,7 @@
 //! registration end to end (check, blocks, run with a log, replay rerun).
 
 use rexy_runtime::param::{ParamDefault, ParamKind, ParamSpec};
-use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, Registry, StepCtx};
+use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, Registry, StepCtx, ports};
 use std::process::ExitCode;
 
 /// `SQUARE`: `y = k u²`.
@@ -19,12 +19,17 @@ pub struct Square {
     k: f64,
 }
 
+ports! {
+    inputs INPUTS { U: Real = PortSpec::real("u", "input") }
+    outputs OUTPUTS { Y: Real = PortSpec::real("y", "k times the square of u") }
+}
+
 pub static SQUARE_SPEC: BlockSpec = BlockSpec {
     name: "SQUARE",
     summary: "Square of the input, scaled: y = k u^2.",
     doc: "A user block compiled into a custom rexy binary (tools/rexy/examples/custom_rexy.rs).",
-    inputs: &[PortSpec::real("u", "input")],
-    outputs: &[PortSpec::real("y", "k times the square of u")],
+    inputs: INPUTS,
+    outputs: OUTPUTS,
     params: &[ParamSpec::new("k", ParamKind::Real, ParamDefault::Real(1.0), "scale")],
 };
 
@@ -36,8 +41,8 @@ impl Block for Square {
         Ok(Square { k: ctx.real("k") })
     }
     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-        let u = io.real(0);
-        io.set_real(0, self.k * u * u);
+        let u = io.get(U);
+        io.set(Y, self.k * u * u);
     }
 }
 

@@ -9,17 +9,22 @@
 //!
 //! ```no_run
 //! use rexy_runtime::param::{ParamDefault, ParamKind, ParamSpec};
-//! use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, Registry, StepCtx};
+//! use rexy_runtime::{Block, BlockSpec, InitCtx, InitError, Io, PortSpec, Registry, StepCtx, ports};
 //! use std::process::ExitCode;
 //!
 //! struct Square(f64);
+//!
+//! ports! {
+//!     inputs INPUTS { U: Real = PortSpec::real("u", "input") }
+//!     outputs OUTPUTS { Y: Real = PortSpec::real("y", "k times the square of u") }
+//! }
 //!
 //! static SQUARE: BlockSpec = BlockSpec {
 //!     name: "SQUARE",
 //!     summary: "y = k u^2",
 //!     doc: "",
-//!     inputs: &[PortSpec::real("u", "input")],
-//!     outputs: &[PortSpec::real("y", "k times the square of u")],
+//!     inputs: INPUTS,
+//!     outputs: OUTPUTS,
 //!     params: &[ParamSpec::new("k", ParamKind::Real, ParamDefault::Real(1.0), "gain")],
 //! };
 //!
@@ -31,8 +36,8 @@
 //!         Ok(Square(ctx.real("k")))
 //!     }
 //!     fn step(&mut self, _ctx: &StepCtx, io: &mut Io<'_>) {
-//!         let u = io.real(0);
-//!         io.set_real(0, self.0 * u * u);
+//!         let u = io.get(U);
+//!         io.set(Y, self.0 * u * u);
 //!     }
 //! }
 //!

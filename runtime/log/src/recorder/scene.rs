@@ -38,7 +38,7 @@ impl<C: Copy> SceneEnc<C> {
             f,
             every,
             counter: 0,
-            values: outputs.iter().map(|(_, ty)| ty.zero()).collect(),
+            values: outputs.iter().map(|(_, ty)| Value::zero(*ty)).collect(),
             items: Vec::new(),
             frames_channels: BTreeMap::new(),
             scene_channel: None,

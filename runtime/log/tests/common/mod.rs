@@ -88,7 +88,7 @@ pub fn layout(tasks: &[(&str, u64, usize)], with_scene: bool, mode: RunMode) -> 
 
 /// A task's signal table, every output at zero.
 pub fn signals(task: &TaskLayout) -> Vec<Value> {
-    task.blocks.iter().flat_map(|b| b.outputs.iter().map(|(_, ty)| ty.zero())).collect()
+    task.blocks.iter().flat_map(|b| b.outputs.iter().map(|(_, ty)| Value::zero(*ty))).collect()
 }
 
 /// Deterministic, changing values for tick `k` of a block `j` (some non-finite).

@@ -37,6 +37,7 @@ fn bench_step<const N: usize>(c: &mut Criterion, name: &str, optimize: bool) {
                 reset: false,
                 critfcn_w: 0.0,
                 dw_dq: &g,
+                gradient_age: 0,
                 int_stop: false,
                 p: &[],
             };

@@ -2,7 +2,7 @@
 //! robot files (through [`InitCtx::read_file`], so they are logged), sizes the ports and
 //! builds the fixed-size core; `step` copies inputs in, steps the core, copies outputs out.
 
-use crate::jog::{AnyJog, JogInput, JogMode, JogParams};
+use crate::jog::{AnyJog, GuardKind, JogInput, JogMode, JogParams};
 use crate::model::{self, Robot};
 use crate::userframe::UserFrame;
 use rexy_runtime::param::{ParamDefault as D, ParamKind as K};
@@ -18,6 +18,7 @@ pub(crate) mod port {
     pub const CRIT_DW: usize = 5;
     pub const INT_STOP: usize = 6;
     pub const P: usize = 7;
+    pub const CRIT_AGE: usize = 8;
     // Outputs.
     pub const Q: usize = 0;
     pub const DQ: usize = 1;
@@ -34,17 +35,20 @@ pub(crate) mod port {
     pub const JOINT: usize = 12;
     pub const FACTOR: usize = 13;
     pub const MANIP: usize = 14;
+    pub const SIGMA: usize = 15;
+    pub const GRAD_STALE: usize = 16;
 }
 
 const INPUTS: &[PortSpec] = &[
     PortSpec::vector("Q_init", "numOfJoints", "initial joint positions for the integration (taken at the first step and while RESET)").unit("rad | m"),
     PortSpec::vector("dX", "6", "end-effector jogging velocity in the JOGmode frame (vx vy vz wx wy wz; the first numOfCtrDoFs entries are used)").unit("m/s, rad/s"),
-    PortSpec::boolean("ENABLE", "enable the motion; false holds Q with dQ = 0").default(PortDefault::Bool(true)),
-    PortSpec::boolean("RESET", "reset: Q = Q_init, dQ = 0, singularity latch cleared"),
+    PortSpec::boolean("ENABLE", "enable the motion; false brakes dQ to rest at the acceleration limits (category 1 stop), then holds Q").default(PortDefault::Bool(true)),
+    PortSpec::boolean("RESET", "reset: Q = Q_init, dQ = 0 in one sample (the only input that halts at once), singularity latch cleared"),
     PortSpec::real("critFcn_W", "value of the objective w (from critFcn; checked for finiteness when optimize)"),
     PortSpec::vector("critFcn_dW_dQ", "numOfJoints", "gradient dw/dQ projected into the null space when optimize (eq. 8)"),
     PortSpec::boolean("intStop", "stop integrating Q (dQ is still computed; for testing)"),
     PortSpec::matrix("P", "6x6", "JOGmode 3 (user-defined): maps the base-frame twist to the controlled rates, J = P J_e^b"),
+    PortSpec::int("critFcn_age", "age of critFcn_dW_dQ in ticks of this task (an Inport's `age`; negative: never published); older than maxGradientAge drops the null-space term. Unconnected: 0 (always fresh)"),
 ];
 
 const OUTPUTS: &[PortSpec] = &[
@@ -60,15 +64,27 @@ const OUTPUTS: &[PortSpec] = &[
     PortSpec::matrix("T_eb", "4x4", "end-effector pose T_e^b at Q"),
     PortSpec::matrix("DHpar", "numOfJoints x 5", "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)"),
     PortSpec::matrix("baseEndEffComp", "2 x 6", "rows base, endEff: x, y, z, gamma, beta, alpha"),
-    PortSpec::matrix("jointsLimits", "numOfJoints x 3", "qmin, qmax, dqmax per joint (+-inf without a limits file)"),
+    PortSpec::matrix(
+        "jointsLimits",
+        "numOfJoints x 4",
+        "qmin, qmax, dqmax, ddqmax per joint (+-inf without a limits file)",
+    ),
     PortSpec::int("iE", "error code: 0 none, 1 dX, 2 Q_init, 3 P, 4 critFcn input not finite, 5 numerical failure"),
     PortSpec::int(
         "iStatus",
-        "0 ok, 1 velocity-limited, 2 singularity approached, 3 singularity stop, 4 leaving a singularity, 5 joint-limit stop, 6 joint lands on its limit, 7 disabled/reset, 8 input fault",
+        "0 ok, 1 velocity-limited, 2 singularity slow-down, 3 singularity stop, 4 leaving a singularity, 5 joint-limit stop, 6 joint-limit braking, 7 disabled/reset, 8 fault, 9 acceleration-limited, 10 command unreachable, 11 gradient stale, 12 braking the previous motion (direction change or release)",
     ),
     PortSpec::int("iJoint", "1-based joint that limits or stops the motion (0 none)"),
     PortSpec::real("factor", "overall factor applied to dX this sample (0 when stopped)"),
     PortSpec::real("manipulability", "sqrt(det(J J^T)) of the controlled Jacobian"),
+    PortSpec::real(
+        "sigma_min",
+        "the singularity guard's measure: smallest singular value of the scaled controlled Jacobian (dimensionless)",
+    ),
+    PortSpec::boolean(
+        "gradientStale",
+        "optimize is on and critFcn_age is older than maxGradientAge (or never published): no null-space motion",
+    ),
 ];
 
 const PARAMS: &[ParamSpec] = &[
@@ -80,15 +96,21 @@ const PARAMS: &[ParamSpec] = &[
         D::Optional,
         "base and end-effector compensation (CSV: frame, x, y, z, gamma, beta, alpha)",
     ),
-    ParamSpec::new("jointsLimit", K::File, D::Optional, "joint limits (CSV: joint, qmin, qmax, [dqmax])"),
+    ParamSpec::new("jointsLimit", K::File, D::Optional, "joint limits (CSV: joint, qmin, qmax, [dqmax], [ddqmax])"),
     ParamSpec::new(
         "numOfCtrDoFs",
         K::Int,
         D::Int(6),
-        "number of controlled end-effector DoFs (rows of J_f^f), at most numOfJoints",
+        "number of controlled end-effector DoFs: the first numOfCtrDoFs rows of J_f^f (at most numOfJoints)",
     )
     .min(1.0)
     .max(6.0),
+    ParamSpec::new(
+        "ctrlDoFs",
+        K::Str,
+        D::Str(""),
+        "which rows of J_f^f are controlled, any subset: names from vx,vy,vz,wx,wy,wz (e.g. \"vx,vy,wz\") or a 6-digit 0/1 mask (\"110001\"); empty: the first numOfCtrDoFs",
+    ),
     ParamSpec::new(
         "JOGmode",
         K::Int,
@@ -100,17 +122,68 @@ const PARAMS: &[ParamSpec] = &[
     ParamSpec::new("dQ_max", K::Real, D::Real(1.0), "joint velocity limit where the limits file gives no dqmax (> 0)")
         .unit("rad/s | m/s")
         .min(0.0),
-    ParamSpec::new("factor_min", K::Real, D::Real(0.1), "k_min: stop when k_s falls below it (singularity)")
-        .min(0.0)
-        .max(1.0),
+    ParamSpec::new(
+        "ddQ_max",
+        K::Real,
+        D::Real(10.0),
+        "joint acceleration limit where the limits file gives no ddqmax (> 0): every change of dQ, every stop included, stays within ddqmax Ts",
+    )
+    .unit("rad/s^2 | m/s^2")
+    .min(0.0),
+    ParamSpec::new(
+        "factor_min",
+        K::Real,
+        D::Real(0.1),
+        "sigma guard: the factor at the bottom of the slow-down band (sigma_stop); factor guard (the paper): stop when k_s falls below it",
+    )
+    .min(0.0)
+    .max(1.0),
     ParamSpec::new("checkJointsLimit", K::Bool, D::Bool(true), "enable joint position limit checking"),
-    ParamSpec::new("checkSingularity", K::Bool, D::Bool(true), "enable the singularity stop"),
+    ParamSpec::new("checkSingularity", K::Bool, D::Bool(true), "enable the singularity guard (slow-down and stop)"),
+    ParamSpec::new(
+        "singularityGuard",
+        K::Choice(&["sigma", "factor"]),
+        D::Str("sigma"),
+        "sigma: slow down and stop on sigma_min of the scaled controlled Jacobian, whatever the command speed; factor: the paper's stop when k_s < factor_min (depends on speed)",
+    ),
+    ParamSpec::new("sigma_slow", K::Real, D::Real(0.06), "sigma guard: the slow-down band starts below this sigma_min")
+        .min(0.0),
+    ParamSpec::new(
+        "sigma_stop",
+        K::Real,
+        D::Real(0.03),
+        "sigma guard: the motion brakes to rest on this sigma_min (approaching); leaving is always free",
+    )
+    .min(0.0),
+    ParamSpec::new(
+        "charLength",
+        K::Real,
+        D::Real(0.0),
+        "the guard's characteristic length L: linear rows are divided by L, prismatic joints count in units of L; 0: derived from the DH table (longest lever arm)",
+    )
+    .unit("m")
+    .min(0.0),
     ParamSpec::new("optimize", K::Bool, D::Bool(false), "add the null-space gradient term of critFcn_dW_dQ (eq. 8)"),
+    ParamSpec::new(
+        "nullspace_gain",
+        K::Real,
+        D::Real(1.0),
+        "gain on critFcn_dW_dQ before the projection; the null-space velocity is then scaled into the margin the command leaves",
+    )
+    .min(0.0),
+    ParamSpec::new(
+        "maxGradientAge",
+        K::Real,
+        D::Real(0.1),
+        "the oldest gradient the null-space term uses (critFcn_age x Ts); older: dropped, status 11",
+    )
+    .unit("s")
+    .min(0.0),
     ParamSpec::new(
         "factor_hysteresis",
         K::Real,
         D::Real(0.2),
-        "a singularity stop stays latched until k_s >= factor_min (1 + factor_hysteresis)",
+        "a singularity stop stays latched until the guard's measure is back above its stop value x (1 + factor_hysteresis)",
     )
     .min(0.0)
     .max(100.0),
@@ -125,7 +198,7 @@ const PARAMS: &[ParamSpec] = &[
         "dls_sigma",
         K::Real,
         D::Real(0.05),
-        "damping ramps in as sigma_min of the controlled Jacobian falls below this",
+        "damping ramps in as the guard's sigma_min falls below this",
     )
     .min(0.0),
     ParamSpec::new(
@@ -167,15 +240,19 @@ static SPEC: BlockSpec = BlockSpec {
     name: "JOG",
     summary: "Coordinated jogging of a general serial robot (DH) in world, tool or user frames.",
     doc: "The paper's JOG block (full reference: docs/jog.md). Each sample: integrate \
-`Q += dQ_prev Ts` (Q_init on the first step and while RESET); at Q compute T_e^b and J_e^b, the \
-controlled Jacobian J (first numOfCtrDoFs rows of P^-1 J_e^b for JOGmode 0 world, 1 tool, \
-2 world-tool, 3 user), `dq = J+ dX + (I - J+ J) dW/dQ` (eq. 8, null-space term when optimize), \
-the factor `k = min(1, min_i dqmax_i / |dq_i|)` (eq. 11) and `dQ = k dq`, so the end effector \
-keeps the direction of dX. Below factor_min the motion stops (singularityStop) unless the factor \
-predicted one sample ahead grows (leaving); the stop reopens above factor_min (1 + \
-factor_hysteresis). A joint that would pass its limit within the sample is slowed to land on \
-it and then stopped (jointsLimitStop) until the command moves it back. A non-finite input \
-stops the motion, sets iE and keeps the last good Q; no output is ever NaN.",
+`Q += dQ_prev Ts` (Q_init on the first step and while RESET); at Q compute T_e^b and J_e^b and \
+the controlled Jacobian J (rows numOfCtrDoFs or ctrlDoFs of P^-1 J_e^b for JOGmode 0 world, \
+1 tool, 2 world-tool, 3 user); the command's joint direction `d = J+ dX`; one common factor `c` \
+so that `dQ = c d (+ null-space term)` keeps the tool on the direction of dX while every joint \
+stays within dqmax, within ddqmax Ts of the previous dQ, and able to brake to rest on its limit \
+(eq. 11 generalised). The singularity guard slows the command inside a band of sigma_min (the \
+smallest singular value of the scaled J, independent of the command's speed) and brakes it to \
+rest on sigma_stop; a prediction one sample ahead lets a command that leaves the singularity \
+move freely. With optimize, `(I - J+ J) nullspace_gain dW/dQ` (exact projector) fills only the \
+margin the command leaves, and is dropped when critFcn_age exceeds maxGradientAge. A reversed \
+command, ENABLE falling, a fault or an unreachable command brake the previous motion to rest \
+along itself; only RESET halts in one sample. iStatus says which limit acts; no output is ever \
+NaN.",
     inputs: INPUTS,
     outputs: OUTPUTS,
     params: PARAMS,
@@ -214,9 +291,9 @@ fn text(f: &rexy_runtime::block::LoadedFile) -> Result<String, InitError> {
 
 /// Static tables (DH, compensation, limits) as row-major rows.
 /// DH rows, compensation rows, limit rows.
-pub(crate) type Tables = (Vec<[f64; 5]>, [[f64; 6]; 2], Vec<[f64; 3]>);
+pub(crate) type Tables = (Vec<[f64; 5]>, [[f64; 6]; 2], Vec<[f64; 4]>);
 
-pub(crate) fn tables(robot: &Robot, dq_max: f64) -> Tables {
+pub(crate) fn tables(robot: &Robot, dq_max: f64, ddq_max: f64) -> Tables {
     let dh = robot
         .dh
         .iter()
@@ -226,8 +303,8 @@ pub(crate) fn tables(robot: &Robot, dq_max: f64) -> Tables {
     let comp = [pose(&robot.comp.base), pose(&robot.comp.end_eff)];
     let lim = (0..robot.joints())
         .map(|i| match robot.limits.as_ref().and_then(|l| l.get(i)) {
-            Some(l) => [l.qmin, l.qmax, l.dqmax.unwrap_or(dq_max)],
-            None => [f64::NEG_INFINITY, f64::INFINITY, dq_max],
+            Some(l) => [l.qmin, l.qmax, l.dqmax.unwrap_or(dq_max), l.ddqmax.unwrap_or(ddq_max)],
+            None => [f64::NEG_INFINITY, f64::INFINITY, dq_max, ddq_max],
         })
         .collect();
     (dh, comp, lim)
@@ -252,7 +329,7 @@ pub struct Jog {
     core: AnyJog,
     dh: Vec<[f64; 5]>,
     comp: [[f64; 6]; 2],
-    limits: Vec<[f64; 3]>,
+    limits: Vec<[f64; 4]>,
     /// The constant tables are written on the first step of a run only.
     tables_written: bool,
 }
@@ -265,18 +342,37 @@ impl Jog {
             .ok()
             .filter(|m| (1..=6).contains(m))
             .ok_or_else(|| InitError::param("numOfCtrDoFs", "must be 1..6"))?;
+        let mask = match ctrl_rows(ctx.string("ctrlDoFs")) {
+            Ok(Some(mask)) => {
+                let k = mask.count_ones() as usize;
+                if m != 6 && m != k {
+                    return Err(InitError::param(
+                        "ctrlDoFs",
+                        format!("selects {k} rows but numOfCtrDoFs is {m}: remove numOfCtrDoFs or make them agree"),
+                    ));
+                }
+                mask
+            }
+            Ok(None) => (1u8 << m) - 1,
+            Err(e) => return Err(InitError::param("ctrlDoFs", e)),
+        };
+        let m = mask.count_ones() as usize;
         if m > n {
             return Err(InitError::param(
                 "numOfCtrDoFs",
-                format!("{m} controlled DoFs need at least {m} joints, but numOfJoints is {n}: lower numOfCtrDoFs"),
+                format!("{m} controlled DoFs need at least {m} joints, but numOfJoints is {n}: control fewer DoFs"),
             ));
         }
         let mode = JogMode::from_index(ctx.int("JOGmode"))
             .ok_or_else(|| InitError::param("JOGmode", "must be 0 (world), 1 (tool), 2 (world-tool) or 3 (user)"))?;
+        let guard = match ctx.string("singularityGuard") {
+            "factor" => GuardKind::Factor,
+            _ => GuardKind::Sigma,
+        };
         let p = JogParams {
-            ctrl_dofs: m,
             mode,
             dq_max: ctx.real("dQ_max"),
+            ddq_max: ctx.real("ddQ_max"),
             factor_min: ctx.real("factor_min"),
             check_joints_limit: ctx.boolean("checkJointsLimit"),
             check_singularity: ctx.boolean("checkSingularity"),
@@ -285,16 +381,37 @@ impl Jog {
             dls_lambda: ctx.real("dls_lambda"),
             dls_sigma: ctx.real("dls_sigma"),
             user_frame: Self::user_frame(ctx)?,
-        };
+            guard,
+            sigma_slow: ctx.real("sigma_slow"),
+            sigma_stop: ctx.real("sigma_stop"),
+            char_length: ctx.real("charLength"),
+            null_gain: ctx.real("nullspace_gain"),
+            max_gradient_age: ctx.real("maxGradientAge"),
+            ..JogParams::default()
+        }
+        .with_rows(mask);
         if p.user_frame != UserFrame::Input && p.mode != JogMode::User {
             return Err(InitError::param("userFrame", "a built-in user frame needs JOGmode = 3 (user-defined)"));
         }
+        if p.mode == JogMode::User && p.user_frame == UserFrame::Input && !ctx.is_connected("P") {
+            return Err(InitError::param(
+                "userFrame",
+                "JOGmode 3 with userFrame = \"P\" needs the input P connected (else J = 0 and the robot never moves): \
+                 link a 6x6 matrix to P, or choose userFrame = \"laserPlane\" or \"pipe\"",
+            ));
+        }
         for (name, v) in [
             ("dQ_max", p.dq_max),
+            ("ddQ_max", p.ddq_max),
             ("factor_min", p.factor_min),
             ("factor_hysteresis", p.factor_hysteresis),
             ("dls_lambda", p.dls_lambda),
             ("dls_sigma", p.dls_sigma),
+            ("sigma_slow", p.sigma_slow),
+            ("sigma_stop", p.sigma_stop),
+            ("charLength", p.char_length),
+            ("nullspace_gain", p.null_gain),
+            ("maxGradientAge", p.max_gradient_age),
         ] {
             if !v.is_finite() {
                 return Err(InitError::param(name, "must be a finite number"));
@@ -303,8 +420,51 @@ impl Jog {
         if p.dq_max <= 0.0 {
             return Err(InitError::param("dQ_max", "must be positive"));
         }
+        if p.ddq_max <= 0.0 {
+            return Err(InitError::param("ddQ_max", "must be positive"));
+        }
+        if p.sigma_slow < p.sigma_stop {
+            return Err(InitError::param(
+                "sigma_slow",
+                format!("must be at least sigma_stop ({}): the slow-down band lies above the stop", p.sigma_stop),
+            ));
+        }
         Ok(p)
     }
+}
+
+/// `ctrlDoFs`: a row mask (bit r = row r of vx vy vz wx wy wz) from names or a 0/1 string;
+/// `None` when empty.
+fn ctrl_rows(text: &str) -> Result<Option<u8>, String> {
+    const NAMES: [&str; 6] = ["vx", "vy", "vz", "wx", "wy", "wz"];
+    let text = text.trim();
+    if text.is_empty() {
+        return Ok(None);
+    }
+    let mut mask = 0u8;
+    if text.len() == 6 && text.chars().all(|c| c == '0' || c == '1') {
+        for (r, c) in text.chars().enumerate() {
+            if c == '1' {
+                mask |= 1 << r;
+            }
+        }
+    } else {
+        for name in text.split([',', ' ']).map(str::trim).filter(|t| !t.is_empty()) {
+            let r = NAMES.iter().position(|n| *n == name).ok_or_else(|| {
+                format!(
+                    "`{name}` is not a row name: use vx, vy, vz, wx, wy, wz (comma-separated) or a 0/1 mask like 110001"
+                )
+            })?;
+            if mask & (1 << r) != 0 {
+                return Err(format!("`{name}` is listed twice"));
+            }
+            mask |= 1 << r;
+        }
+    }
+    if mask == 0 {
+        return Err("selects no row: control at least one DoF".into());
+    }
+    Ok(Some(mask))
 }
 
 impl Jog {
@@ -341,7 +501,7 @@ impl Block for Jog {
         let params = Self::params(ctx, n)?;
         let core =
             AnyJog::new(&robot, params).ok_or_else(|| InitError::param("numOfJoints", "unsupported joint count"))?;
-        let (dh, comp, limits) = tables(&robot, params.dq_max);
+        let (dh, comp, limits) = tables(&robot, params.dq_max, params.ddq_max);
         ctx.set_input_type("Q_init", SignalType::Vector(n));
         ctx.set_input_type("dX", SignalType::Vector(6));
         ctx.set_input_type("critFcn_dW_dQ", SignalType::Vector(n));
@@ -353,7 +513,7 @@ impl Block for Jog {
         ctx.set_output_type("T_eb", SignalType::Matrix(4, 4));
         ctx.set_output_type("DHpar", SignalType::Matrix(n, 5));
         ctx.set_output_type("baseEndEffComp", SignalType::Matrix(2, 6));
-        ctx.set_output_type("jointsLimits", SignalType::Matrix(n, 3));
+        ctx.set_output_type("jointsLimits", SignalType::Matrix(n, 4));
         Ok(Jog { core, dh, comp, limits, tables_written: false })
     }
 
@@ -368,6 +528,7 @@ impl Block for Jog {
                 dw_dq: io.vector(port::CRIT_DW),
                 int_stop: io.boolean(port::INT_STOP),
                 p: io.vector(port::P),
+                gradient_age: io.int(port::CRIT_AGE),
             };
             self.core.step(&inp, ctx.period_s);
         }
@@ -384,6 +545,8 @@ impl Block for Jog {
         io.set_int(port::JOINT, o.joint as i64);
         io.set_real(port::FACTOR, o.factor);
         io.set_real(port::MANIP, o.manipulability);
+        io.set_real(port::SIGMA, o.sigma_min);
+        io.set_bool(port::GRAD_STALE, o.gradient_stale);
         if !self.tables_written {
             write_rows(io, port::DHPAR, &self.dh);
             write_rows(io, port::COMP, &self.comp);

@@ -97,13 +97,15 @@ pub struct Compensation {
     pub end_eff: Pose,
 }
 
-/// One joint's limits; `dqmax` is `None` where the file leaves it out.
+/// One joint's limits; `dqmax` and `ddqmax` are `None` where the file leaves them out.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Limit {
     pub label: String,
     pub qmin: f64,
     pub qmax: f64,
     pub dqmax: Option<f64>,
+    /// Acceleration limit (rad/s^2 or m/s^2).
+    pub ddqmax: Option<f64>,
 }
 
 /// A whole robot.
@@ -372,9 +374,22 @@ pub fn parse_comp(path: &Path, text: &str) -> Result<Compensation, ModelError> {
 /// Parses a joint-limits file (`joint,qmin,qmax`, optional `dqmax`).
 pub fn parse_limits(path: &Path, text: &str, expected: Option<usize>) -> Result<Vec<Limit>, ModelError> {
     let t = read_table(path, text)?;
-    let what = "a joint-limits file needs columns joint, qmin, qmax (and optionally dqmax)";
+    let what = "a joint-limits file needs columns joint, qmin, qmax (and optionally dqmax, ddqmax)";
     let (cmin, cmax) = (t.require("qmin", what)?, t.require("qmax", what)?);
-    let (cj, cdq) = (t.col("joint"), t.col("dqmax"));
+    let (cj, cdq, cddq) = (t.col("joint"), t.col("dqmax"), t.col("ddqmax"));
+    // An optional positive cell: empty or absent is `None`.
+    let positive = |line: usize, row: &[(String, usize)], col: Option<usize>, name: &str| match col
+        .map(|c| t.cell(row, c))
+    {
+        None | Some(("", _)) => Ok(None),
+        Some(_) => {
+            let v = t.number(line, row, col, name, None)?;
+            if v <= 0.0 {
+                return Err(err(path, line, t.cell(row, col.unwrap_or(0)).1, format!("{name} ({v}) must be positive")));
+            }
+            Ok(Some(v))
+        }
+    };
     let mut out = Vec::with_capacity(t.rows.len());
     for (line, row) in &t.rows {
         let qmin = t.number(*line, row, Some(cmin), "qmin", None)?;
@@ -383,23 +398,10 @@ pub fn parse_limits(path: &Path, text: &str, expected: Option<usize>) -> Result<
             let at = t.cell(row, cmin).1;
             return Err(err(path, *line, at, format!("qmin ({qmin}) must be less than qmax ({qmax})")));
         }
-        let dqmax = match cdq.map(|c| t.cell(row, c)) {
-            None | Some(("", _)) => None,
-            Some(_) => {
-                let v = t.number(*line, row, cdq, "dqmax", None)?;
-                if v <= 0.0 {
-                    return Err(err(
-                        path,
-                        *line,
-                        t.cell(row, cdq.unwrap_or(0)).1,
-                        format!("dqmax ({v}) must be positive"),
-                    ));
-                }
-                Some(v)
-            }
-        };
+        let dqmax = positive(*line, row, cdq, "dqmax")?;
+        let ddqmax = positive(*line, row, cddq, "ddqmax")?;
         let label = cj.map(|c| t.cell(row, c).0.to_string()).unwrap_or_default();
-        out.push(Limit { label, qmin, qmax, dqmax });
+        out.push(Limit { label, qmin, qmax, dqmax, ddqmax });
     }
     check_count(path, &t, out.len(), expected, "limit rows")?;
     Ok(out)

@@ -10,6 +10,10 @@
 //! (the fast path: a few hundred flops), else through the symmetric eigen-decomposition of `A`
 //! with eigenvalues below `EIG_TOL` (singular values below `1e-5`, as KDL's default `eps`)
 //! truncated. Damped least squares replaces `A` by `A + lambda^2 I`.
+//!
+//! A controlled row that is identically zero (no joint moves that DoF at this configuration,
+//! e.g. `vz` of a planar arm) is padded like rows `m..6` and flagged in [`Factor::zero_rows`]:
+//! the solution ignores it, and JOG reports a command on it as unreachable.
 
 // Index loops read like the textbook algorithms they implement.
 #![allow(clippy::needless_range_loop)]
@@ -22,6 +26,9 @@ pub const CHOL_TOL: f64 = 1e-10;
 /// Eigenvalues of `A` (squared singular values) below this, relative to `max(1, max eig)`, are
 /// treated as zero.
 pub const EIG_TOL: f64 = 1e-10;
+/// A controlled row whose squared norm is below this, relative to `max(1, max diag A)`, is a
+/// structural zero row (rounding of exact zeros is ~1e-32).
+pub const ZERO_ROW_TOL: f64 = 1e-24;
 
 /// A factorisation of `A = J J^T + lambda^2 I` that applies `A+`. Small (one 6x6 array) and
 /// built with constant loop bounds, so the fast path unrolls and needs no bounds checks.
@@ -39,6 +46,8 @@ pub struct Factor {
     pub manipulability: f64,
     /// Number of truncated (zero) singular values (0 on the Cholesky path).
     pub rank_deficiency: usize,
+    /// Bit `i` set: controlled row `i` (< m) is a structural zero row, padded.
+    pub zero_rows: u8,
 }
 
 impl Factor {
@@ -46,28 +55,52 @@ impl Factor {
     /// must be zero; `A` is padded with the identity there).
     pub fn new<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize, damping2: f64) -> Factor {
         let m = m.min(6);
-        let js = j.as_slice(); // column-major: js[c * 6 + r]
+        // The full 6x6 sum of rank-1 updates `col col^T` (rows of equal length vectorise; only
+        // the lower triangle is read below).
         let mut a = [[0.0f64; 6]; 6];
         for c in 0..N {
-            let col: &[f64; 6] = js[c * 6..c * 6 + 6].try_into().unwrap_or(&[0.0; 6]);
+            let col: [f64; 6] = std::array::from_fn(|r| j[(r, c)]);
             for i in 0..6 {
-                for k in 0..=i {
-                    a[i][k] += col[i] * col[k];
+                let ci = col[i];
+                for k in 0..6 {
+                    a[i][k] += ci * col[k];
                 }
             }
         }
         let mut scale = 1.0_f64;
+        for i in 0..m {
+            scale = scale.max(a[i][i]);
+        }
+        let mut zero_rows = 0u8;
         for i in 0..6 {
-            if i < m {
+            if i < m && a[i][i] > ZERO_ROW_TOL * scale {
                 a[i][i] += damping2;
-                scale = scale.max(a[i][i]);
             } else {
+                if i < m {
+                    zero_rows |= 1 << i;
+                }
                 a[i] = [0.0; 6];
                 a[i][i] = 1.0;
+                // The column below the diagonal too (only the lower triangle is read).
+                for r in i + 1..6 {
+                    a[r][i] = 0.0;
+                }
             }
         }
-        let mut f = Factor { l: [[0.0; 6]; 6], d: [0.0; 6], m, chol: false, manipulability: 0.0, rank_deficiency: 0 };
+        let scale = scale + damping2;
+        let mut f = Factor {
+            l: [[0.0; 6]; 6],
+            d: [0.0; 6],
+            m,
+            chol: false,
+            manipulability: 0.0,
+            rank_deficiency: 0,
+            zero_rows,
+        };
         if f.cholesky(&a, CHOL_TOL * scale) {
+            if zero_rows != 0 {
+                f.manipulability = 0.0;
+            }
             return f;
         }
         // Ill-conditioned or rank-deficient: eigen-decomposition of the padded matrix.
@@ -87,8 +120,14 @@ impl Factor {
                 f.l[r][k] = eig.eigenvectors[(r, k)];
             }
         }
-        f.manipulability = det.sqrt();
+        f.manipulability = if zero_rows != 0 { 0.0 } else { det.sqrt() };
         f
+    }
+
+    /// Is controlled row `i` a structural zero row?
+    #[inline]
+    pub fn is_zero_row(&self, i: usize) -> bool {
+        i < 6 && self.zero_rows & (1 << i) != 0
     }
 
     /// Cholesky of the lower triangle of the padded `a`; false when a pivot of the first `m`
@@ -129,7 +168,9 @@ impl Factor {
     pub fn apply(&self, b: &Vector6<f64>) -> Vector6<f64> {
         let mut y = [0.0f64; 6];
         for i in 0..self.m {
-            y[i] = b[i];
+            if self.zero_rows & (1 << i) == 0 {
+                y[i] = b[i];
+            }
         }
         if self.chol {
             // L y' = b, then L^T x = y'.
@@ -192,6 +233,35 @@ pub fn sigma_min<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize) -> f64 {
     ev.get(m.saturating_sub(1)).copied().unwrap_or(0.0).max(0.0).sqrt()
 }
 
+/// The smallest singular value of `D J W` over the controlled rows whose `row_scale` is
+/// non-zero (`D = diag(row_scale)`, `W = diag(col_scale)`): the exact (symmetric
+/// eigen-decomposition) counterpart of the singularity guard's estimate.
+pub fn sigma_min_weighted<const N: usize>(
+    j: &SMatrix<f64, 6, N>,
+    row_scale: &[f64; 6],
+    col_scale: &SVector<f64, N>,
+) -> f64 {
+    let mut js = *j;
+    let mut live = 0;
+    for r in 0..6 {
+        if row_scale[r] != 0.0 {
+            live += 1;
+        }
+        for c in 0..N {
+            js[(r, c)] *= row_scale[r] * col_scale[c];
+        }
+    }
+    if live == 0 {
+        return 0.0;
+    }
+    let a = js * js.transpose();
+    let e = a.symmetric_eigen();
+    let mut ev: [f64; 6] = [0.0; 6];
+    ev.copy_from_slice(e.eigenvalues.as_slice());
+    ev.sort_by(|x, y| y.total_cmp(x));
+    ev[live - 1].max(0.0).sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -242,6 +312,38 @@ mod tests {
         assert!((j * dq - dx).norm() < 1e-12);
         assert!((dq - nalgebra::Vector3::new(0.2, 0.4, 0.0)).norm() < 1e-12);
         assert!(sigma_min(&j, 2) < 1e-7);
+    }
+
+    #[test]
+    fn zero_rows_are_padded_and_flagged() {
+        // A planar 2R arm controlled in x, y and z: the z row is structurally zero.
+        let mut j = SMatrix::<f64, 6, 2>::zeros();
+        j[(0, 0)] = -0.5;
+        j[(0, 1)] = -0.2;
+        j[(1, 0)] = 0.9;
+        j[(1, 1)] = 0.4;
+        let f = Factor::new(&j, 3, 0.0);
+        assert!(f.chol && f.is_zero_row(2) && !f.is_zero_row(0));
+        assert_eq!(f.manipulability, 0.0);
+        let dx = Vector6::new(0.1, -0.2, 5.0, 0.0, 0.0, 0.0);
+        let dq = particular(&j, &f, &dx);
+        let v = j * dq;
+        assert!((v[0] - 0.1).abs() < 1e-12 && (v[1] + 0.2).abs() < 1e-12, "the z entry is ignored");
+        // With damping the zero row is still recognised.
+        assert!(Factor::new(&j, 3, 0.01).is_zero_row(2));
+    }
+
+    #[test]
+    fn weighted_sigma_min_matches_svd() {
+        let j = SMatrix::<f64, 6, 5>::from_fn(|i, k| ((i * 5 + k * 3) as f64 * 0.53).sin());
+        let rs = [0.5, 2.0, 0.0, 1.0, 3.0, 0.0];
+        let cs = SVector::<f64, 5>::from([1.0, 0.3, 2.0, 1.0, 1.5]);
+        let d = DMatrix::from_fn(4, 5, |i, k| {
+            let r = [0, 1, 3, 4][i];
+            j[(r, k)] * rs[r] * cs[k]
+        });
+        let smin = d.singular_values().iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!((sigma_min_weighted(&j, &rs, &cs) - smin).abs() < 1e-9);
     }
 
     #[test]

@@ -1,62 +1,82 @@
-//! Property tests of the JOG core over random robots (3 to 9 joints, revolute and prismatic,
-//! random compensation and limits), all jog modes, 1..6 controlled DoFs, random and changing
-//! commands, with and without the null-space optimisation. Every step is checked:
-//! `|dQ_i| <= dqmax_i`, `q` inside `[qmin, qmax]`, no NaN, the controlled end-effector velocity
-//! equal to `factor · dX` (parallel, scaled) while moving, and the null-space term moving no
-//! controlled DoF (checked against an independent SVD pseudo-inverse too), `Q + dQ Ts` inside
-//! the limits without the integrator's clamp having to act (no joint passes its limit within a
-//! tick), and never deeper into a singularity (see [`run`] for the formulation).
-//! 512 cases x 200 steps = 102,400 steps.
+//! Property tests of the JOG core over random robots (1 to 9 joints, revolute and prismatic,
+//! random compensation, limits, velocity and acceleration limits), all jog modes, any subset
+//! of controlled DoFs, and random command scripts: speed changes, reversals, zero commands,
+//! `ENABLE` toggles, with and without the null-space optimisation and damped least squares.
+//!
+//! Every sample is checked *from outside* (the outputs and the poses they give, see
+//! [`common::Watch`]): `|dQ| <= dqmax`, `|dQ_k - dQ_k-1| <= ddqmax Ts` on every sample (every
+//! stop included), `Q` inside the limits and `Q + dQ Ts` too, `Q` really integrated, a joint
+//! reaching a limit at `|dQ| <= ddqmax Ts`, no NaN. And:
+//! - **direction**: in every segment of constant command that starts from rest, every sample
+//!   in which the tool moves with the command (its controlled velocity, from the poses, at least
+//!   1 % of `|dX|`) moves within 1 degree of `dX`, the direction measured from two consecutive
+//!   poses `T_eb` by finite differences (in the jog frame); samples where damped least squares
+//!   is active are left out (DLS trades the direction away, documented);
+//! - **never deeper**: below `sigma_stop` (the guard's measure recomputed here by an SVD of the
+//!   scaled controlled Jacobian), a sample either does not lower it or is braking (its largest
+//!   joint speed falls); and the block's `sigma_min` output agrees with that SVD near the band;
+//! - **the optimisation never costs the command**: with `optimize`, the factor on `dX` is never
+//!   below the factor the same state gives with a zero gradient (a clone of the core);
+//! - **null space**: with a zero command the null-space motion moves no controlled DoF.
+//!
+//! 512 cases x 800 samples at 1 kHz = 409,600 samples (`JOG_PROP_STATS=1` prints what was exercised).
 
-use nalgebra::{DMatrix, Matrix3, Matrix6, SMatrix, SVector, Vector6};
+mod common;
+use common::{Limits, Watch, angle_deg, jog_frame_twist};
+use nalgebra::{DMatrix, Matrix6, SMatrix, SVector};
 use proptest::prelude::*;
 use rexy_robot::jog::{JogCore, JogInput, JogMode, JogParams, Status};
 use rexy_robot::model::{Compensation, DhRow, JointType, Limit, Pose, Robot};
-use rexy_robot::solve::{self, Factor};
+use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
-const STEPS: usize = 200;
-const TS: f64 = 0.01;
+/// 1 kHz, as the executive runs JOG in every shipped diagram: the finite-difference
+/// direction is the chord of one sample, whose curvature error grows with `Ts`.
+const STEPS: usize = 800;
+const TS: f64 = 0.001;
+
+/// One segment of the command script.
+#[derive(Debug, Clone)]
+struct Seg {
+    dx: [f64; 6],
+    enable: bool,
+    steps: usize,
+}
 
 #[derive(Debug, Clone)]
 struct Case {
     robot: Robot,
     q0: Vec<f64>,
-    m: usize,
+    /// Controlled rows (bit r = row r).
+    rows: u8,
     mode: JogMode,
     p: [f64; 36],
     optimize: bool,
-    /// Damped least squares on (then the direction check is skipped: DLS trades it away).
+    /// Damped least squares on.
     dls: bool,
     gain: f64,
-    commands: Vec<[f64; 6]>,
-    /// `factor_min`: drawn over a wide range so the stop region is visited often.
-    factor_min: f64,
+    script: Vec<Seg>,
+    ddq_default: f64,
+    /// The paper's guard (`k_s < factor_min`) instead of the sigma guard.
+    paper: bool,
 }
 
 fn joint() -> impl Strategy<Value = (DhRow, Limit, f64)> {
     let alpha =
         prop_oneof![Just(std::f64::consts::FRAC_PI_2), Just(-std::f64::consts::FRAC_PI_2), Just(0.0), -3.0..3.0f64];
     (
-        -0.3..0.3f64,
-        0.0..0.4f64,
-        alpha,
-        -3.0..3.0f64,
-        prop::bool::weighted(0.2),
-        0.1..1.0f64,
-        0.1..1.0f64,
-        prop::option::of(0.2..2.0f64),
-        // Where q0 starts in [qmin, qmax]: often right next to a limit, so that stops at a
-        // limit and at a singularity meet.
+        (-0.3..0.3f64, 0.0..0.4f64, alpha, -3.0..3.0f64, prop::bool::weighted(0.2)),
+        (0.1..1.0f64, 0.1..1.0f64, prop::option::of(0.2..2.0f64), prop::option::of(1.0..30.0f64)),
+        // Where q0 starts in [qmin, qmax]: often right next to a limit.
         prop_oneof![3 => 0.0..1.0f64, 1 => 0.0..0.005f64, 1 => 0.995..1.0f64],
     )
-        .prop_map(|(d, a, alpha, theta, prismatic, lo, hi, dqmax, t)| {
+        .prop_map(|((d, a, alpha, theta, prismatic), (lo, hi, dqmax, ddqmax), t)| {
             let kind = if prismatic { JointType::Prismatic } else { JointType::Revolute };
             let scale = if prismatic { 0.5 } else { 2.5 };
             let (qmin, qmax) = (-lo * scale, hi * scale);
             let q0 = qmin + t * (qmax - qmin);
             (
                 DhRow { d, a, alpha, theta, kind, label: String::new() },
-                Limit { label: String::new(), qmin, qmax, dqmax },
+                Limit { label: String::new(), qmin, qmax, dqmax, ddqmax },
                 q0,
             )
         })
@@ -66,244 +86,360 @@ fn pose() -> impl Strategy<Value = Pose> {
     (prop::array::uniform3(-0.5..0.5f64), prop::array::uniform3(-3.0..3.0f64)).prop_map(|(xyz, zyx)| Pose { xyz, zyx })
 }
 
+/// A command script: each segment a new random twist, the previous one reversed or rescaled,
+/// zero, or `ENABLE` off.
+fn script() -> impl Strategy<Value = Vec<Seg>> {
+    prop::collection::vec((0u8..10, prop::array::uniform6(-1.0..1.0f64), 0.01..2.0f64, 20usize..250), 8).prop_map(
+        |raw| {
+            let mut out: Vec<Seg> = Vec::new();
+            let mut last = [0.0; 6];
+            for (kind, v, mag, steps) in raw {
+                let (dx, enable) = match kind {
+                    0 | 1 => (last.map(|x| -x), true),  // reversal
+                    2 => (last.map(|x| x * mag), true), // speed change
+                    3 => ([0.0; 6], true),              // released
+                    4 => (last, false),                 // ENABLE off
+                    _ => (v.map(|x| x * mag), true),    // a new direction
+                };
+                last = if dx.iter().any(|x| *x != 0.0) { dx } else { v.map(|x| x * mag) };
+                out.push(Seg { dx, enable, steps });
+            }
+            out
+        },
+    )
+}
+
 fn case() -> impl Strategy<Value = Case> {
-    (3usize..=9)
+    (1usize..=9)
         .prop_flat_map(|n| {
             (
                 prop::collection::vec(joint(), n),
-                pose(),
-                pose(),
-                1usize..=n.min(6),
+                (pose(), pose()),
+                (1usize..=n.min(6), any::<bool>(), any::<u8>()),
                 0i64..4,
-                prop::array::uniform32(-0.3..0.3f64),
-                prop::array::uniform4(-0.3..0.3f64),
-                any::<bool>(),
-                0.0..2.0f64,
-                prop::collection::vec(prop::array::uniform6(-1.0..1.0f64), 4),
-                prop::array::uniform4(0.01..2.0f64),
-                (prop::bool::weighted(0.2), 0.02..0.6f64),
+                (prop::array::uniform32(-0.3..0.3f64), prop::array::uniform4(-0.3..0.3f64)),
+                (any::<bool>(), 0.0..2.0f64, prop::bool::weighted(0.2), prop::bool::weighted(0.15)),
+                script(),
+                prop_oneof![Just(10.0), 1.0..50.0f64],
             )
         })
-        .prop_map(|(joints, base, end_eff, m, mode, p32, p4, optimize, gain, mut commands, mags, (dls, factor_min))| {
-            let mut p = [0.0; 36];
-            for (k, v) in p32.iter().chain(p4.iter()).enumerate() {
-                p[k] = *v;
-            }
-            for i in 0..6 {
-                p[i * 6 + i] += 1.0;
-            }
-            for (c, mag) in commands.iter_mut().zip(mags) {
-                c.iter_mut().for_each(|v| *v *= mag);
-            }
-            let q0 = joints.iter().map(|j| j.2).collect();
-            let robot = Robot {
-                dh: joints.iter().map(|j| j.0.clone()).collect(),
-                comp: Compensation { base, end_eff },
-                limits: Some(joints.iter().map(|j| j.1.clone()).collect()),
-            };
-            Case {
-                robot,
-                q0,
-                m,
-                mode: JogMode::from_index(mode).unwrap(),
-                p,
-                optimize,
-                dls,
-                gain,
-                commands,
-                factor_min,
-            }
-        })
+        .prop_map(
+            |(
+                joints,
+                (base, end_eff),
+                (m, first_rows, shuffle),
+                mode,
+                (p32, p4),
+                (optimize, gain, dls, paper),
+                script,
+                ddq,
+            )| {
+                let mut p = [0.0; 36];
+                for (k, v) in p32.iter().chain(p4.iter()).enumerate() {
+                    p[k] = *v;
+                }
+                for i in 0..6 {
+                    p[i * 6 + i] += 1.0;
+                }
+                // The first m rows (the paper), or m rows picked by `shuffle`.
+                let rows = if first_rows {
+                    (1u8 << m) - 1
+                } else {
+                    let mut order = [0usize, 1, 2, 3, 4, 5];
+                    let mut s = shuffle as usize;
+                    for i in (1..6).rev() {
+                        order.swap(i, s % (i + 1));
+                        s = s / (i + 1) + 7 * i;
+                    }
+                    order[..m].iter().fold(0u8, |acc, r| acc | (1 << r))
+                };
+                let q0 = joints.iter().map(|j| j.2).collect();
+                let robot = Robot {
+                    dh: joints.iter().map(|j| j.0.clone()).collect(),
+                    comp: Compensation { base, end_eff },
+                    limits: Some(joints.iter().map(|j| j.1.clone()).collect()),
+                };
+                Case {
+                    robot,
+                    q0,
+                    rows,
+                    mode: JogMode::from_index(mode).unwrap(),
+                    p,
+                    optimize,
+                    dls,
+                    gain,
+                    script,
+                    ddq_default: ddq,
+                    paper,
+                }
+            },
+        )
 }
 
-fn skew_free_rotation(mode: JogMode, r: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
-    match mode {
-        JogMode::World | JogMode::User => (Matrix3::identity(), Matrix3::identity()),
-        JogMode::Tool => (r.transpose(), r.transpose()),
-        JogMode::WorldTool => (Matrix3::identity(), r.transpose()),
+/// The guard's measure recomputed independently from its documented definition: `sigma_min`
+/// of `D J W`, `J` the controlled rows of the jog-frame Jacobian (structurally zero rows left
+/// out), `D` dividing each row by the norm of its `P` row with linear parts weighted by `L`
+/// (`1/L` on linear rows in the built-in modes), `W` = `L` on prismatic joints.
+fn sigma_independent<const N: usize>(
+    c: &Case,
+    j_base: &SMatrix<f64, 6, N>,
+    jc_full: &SMatrix<f64, 6, N>,
+    l: f64,
+) -> f64 {
+    let pm = Matrix6::from_column_slice(&c.p);
+    let mut rows = Vec::new();
+    let scale = (0..6).map(|r| jc_full.row(r).norm_squared()).fold(1.0f64, f64::max);
+    for r in 0..6 {
+        if c.rows & (1 << r) == 0 || jc_full.row(r).norm_squared() <= 1e-24 * scale {
+            continue;
+        }
+        let d = match c.mode {
+            JogMode::User => {
+                let n: f64 = (0..6).map(|k| (pm[(r, k)] * if k < 3 { l } else { 1.0 }).powi(2)).sum::<f64>().sqrt();
+                1.0 / n
+            }
+            _ => {
+                if r < 3 {
+                    1.0 / l
+                } else {
+                    1.0
+                }
+            }
+        };
+        rows.push((r, d));
     }
+    let _ = j_base;
+    if rows.is_empty() {
+        return 0.0;
+    }
+    let w: Vec<f64> = c.robot.dh.iter().map(|r| if r.kind == JointType::Prismatic { l } else { 1.0 }).collect();
+    let m = DMatrix::from_fn(rows.len(), N, |i, k| jc_full[(rows[i].0, k)] * rows[i].1 * w[k]);
+    m.singular_values().iter().copied().fold(f64::INFINITY, f64::min)
 }
 
-/// Runs a case for `N` joints; returns the number of steps that moved and the number of
-/// steps that moved inside the singularity-stop region.
-///
-/// "Never deeper into a singularity" is checked on the quantity the stop is defined on: the
-/// factor `k_s = min(1, min_i dqmax_i / |(J+ dX)_i|)` for the command being executed. A step
-/// whose `k_s` is below `factor_min` (or that is latched, status `SingularityStop` /
-/// `SingularityLeaving`) either does not move the robot at all, or moves it to a
-/// configuration where `k_s` for the same command is not smaller (it is leaving). Pure
-/// manipulability or the smallest singular value would be the wrong measure: a command can
-/// legitimately leave a singularity (its `k_s` grows) along a path where `sigma_min` of the
-/// full controlled Jacobian shrinks in an unrelated direction, and what the operator must
-/// never get is an ever larger joint velocity for the command they keep giving. Steps where
-/// the command changes are not compared (the factor is then that of another command).
-fn run<const N: usize>(c: &Case) -> Result<(usize, usize), TestCaseError> {
+#[derive(Default)]
+struct Seen {
+    moving: usize,
+    direction_checked: usize,
+    worst_angle: f64,
+    guard_stops: usize,
+    limit_stops: usize,
+    braking: usize,
+    below_stop: usize,
+    landings: usize,
+    /// Moving samples of from-rest constant segments in which the command could not be followed
+    /// and JOG braked the previous velocity along itself (status 12).
+    forced_braking: usize,
+}
+
+fn run<const N: usize>(c: &Case) -> Result<Seen, TestCaseError> {
     let params = JogParams {
-        ctrl_dofs: c.m,
         mode: c.mode,
         optimize: c.optimize,
         dq_max: 1.0,
+        ddq_max: c.ddq_default,
         dls_lambda: if c.dls { 0.05 } else { 0.0 },
-        factor_min: c.factor_min,
+        guard: if c.paper { rexy_robot::jog::GuardKind::Factor } else { rexy_robot::jog::GuardKind::Sigma },
         ..JogParams::default()
-    };
+    }
+    .with_rows(c.rows);
     let mut jog = JogCore::<N>::new(&c.robot, params).unwrap();
-    let (qmin, qmax, dqmax) = (jog.qmin, jog.qmax, jog.dqmax);
+    let lim = Limits::of(&c.robot, 1.0, c.ddq_default);
+    let (qmin, qmax) = (jog.qmin, jog.qmax);
+    let l = jog.char_length;
     jog.set_q(&SVector::from_column_slice(&c.q0));
+    let mut watch = Watch::new(lim, TS);
+    let mut seen = Seen::default();
     let pm = Matrix6::from_column_slice(&c.p);
-    let mut moved = 0;
-    let mut moved_in_stop_region = 0;
-    // The previous step's command, factor and whether it moved inside the stop region.
-    let mut prev: Option<([f64; 6], f64, bool)> = None;
-    for step in 0..STEPS {
-        let q = *jog.q();
-        // Eq. (10) gradient, as critFcn computes it, times a gain.
-        let g = SVector::<f64, N>::from_fn(|i, _| {
-            -c.gain * (q[i] - 0.5 * (qmin[i] + qmax[i])) / (N as f64 * (qmax[i] - qmin[i]).powi(2)) * 50.0
-        });
-        let cmd = c.commands[(step / 50) % c.commands.len()];
-        let inp = JogInput {
-            q_init: &[],
-            dx: &cmd,
-            enable: true,
-            reset: false,
-            critfcn_w: 0.0,
-            dw_dq: g.as_slice(),
-            int_stop: false,
-            p: &c.p,
-        };
-        let o = *jog.step(&inp, TS);
-        prop_assert!(o.q.iter().chain(o.dq.iter()).chain(o.x.iter()).all(|v| v.is_finite()), "NaN at step {step}");
-        prop_assert!(o.factor.is_finite() && o.factor_singularity.is_finite() && o.manipulability.is_finite());
-        for i in 0..N {
-            prop_assert!(o.dq[i].abs() <= dqmax[i], "joint {i}: |dq| = {} > {}", o.dq[i].abs(), dqmax[i]);
+    // The previous sample: pose, command, whether the segment started from rest, sigma, |dQ|.
+    let mut prev_t = jog.kin.fk(jog.q());
+    let mut prev_dq = SVector::<f64, N>::zeros();
+    let mut seg_from_rest = true;
+    let mut prev_cmd: Option<([f64; 6], bool)> = None;
+    let mut prev_sigma = f64::NAN;
+    let mut prev_moving_below = false;
+    let mut prev_dq_max = 0.0;
+    let mut prev2_dq_max = 0.0;
+    let (mut prev_factor, mut prev2_factor) = (0.0, 0.0);
+    let mut prev_jf: Option<SMatrix<f64, 6, N>> = None;
+    let mut step = 0usize;
+    'script: for seg in c.script.iter().cycle() {
+        for _ in 0..seg.steps {
+            if step == STEPS {
+                break 'script;
+            }
+            step += 1;
+            let q = *jog.q();
+            let g = SVector::<f64, N>::from_fn(|i, _| {
+                -c.gain * (q[i] - 0.5 * (qmin[i] + qmax[i])) / (N as f64 * (qmax[i] - qmin[i]).powi(2)) * 50.0
+            });
+            let inp = JogInput {
+                q_init: &[],
+                dx: &seg.dx,
+                enable: seg.enable,
+                reset: false,
+                critfcn_w: 0.0,
+                dw_dq: g.as_slice(),
+                gradient_age: 0,
+                int_stop: false,
+                p: &c.p,
+            };
+            let alone = if c.optimize {
+                let mut twin = jog.clone();
+                Some(twin.step(&JogInput { dw_dq: &[], ..inp }, TS).factor)
+            } else {
+                None
+            };
+            let o = *jog.step(&inp, TS);
+            watch
+                .sample(o.q.as_slice(), o.dq.as_slice())
+                .map_err(|e| TestCaseError::fail(format!("step {step}: {e}")))?;
             prop_assert!(
-                o.q[i] >= qmin[i] && o.q[i] <= qmax[i],
-                "joint {i}: q = {} outside [{}, {}]",
-                o.q[i],
-                qmin[i],
-                qmax[i]
+                o.x.iter()
+                    .chain([o.factor, o.factor_singularity, o.manipulability, o.sigma_min].iter())
+                    .all(|v| v.is_finite()),
+                "a non-finite output at step {step}"
             );
-            // The integrator clamps Q into the limits, so the check above alone would pass
-            // even if dQ overshot them; the next Q must be inside without that clamp.
-            let next = o.q[i] + o.dq[i] * TS;
-            let tol = 1e-12 * o.q[i].abs().max(1.0);
-            prop_assert!(
-                next >= qmin[i] - tol && next <= qmax[i] + tol,
-                "joint {i}: q + dq Ts = {next} would pass [{}, {}] within the tick",
-                qmin[i],
-                qmax[i]
-            );
-        }
-        // Never deeper into a singularity.
-        if let Some((_, prev_k, true)) = prev.filter(|p| p.0 == cmd) {
-            prop_assert!(
-                o.factor_singularity >= prev_k,
-                "step {step}: moved inside the stop region (k_s = {prev_k} < factor_min \
-                 {} or latched) and k_s fell to {}",
-                c.factor_min,
-                o.factor_singularity
-            );
-        }
-        let in_region = o.factor_singularity < c.factor_min
-            || matches!(o.status, Status::SingularityStop | Status::SingularityLeaving);
-        let moves = o.dq.iter().any(|v| *v != 0.0);
-        if in_region && moves {
-            moved_in_stop_region += 1;
-            // Only a predicted exit moves it (the joint-limit status takes precedence when a
-            // joint lands on its limit on the way out).
-            prop_assert!(
-                matches!(o.status, Status::SingularityLeaving | Status::JointLimitReached),
-                "moves in the stop region with status {:?}",
-                o.status
-            );
-        }
-        prev = Some((cmd, o.factor_singularity, in_region && moves));
-        // The controlled Jacobian at the output Q (where dQ was computed), built independently
-        // of the core.
-        let mut j = SMatrix::<f64, 6, N>::zeros();
-        let t = jog.kin.fk_jac(&o.q, &mut j);
-        let (tr, rr) = skew_free_rotation(c.mode, &t.r);
-        let mut jc = SMatrix::<f64, 6, N>::zeros();
-        jc.fixed_rows_mut::<3>(0).copy_from(&(tr * j.fixed_rows::<3>(0)));
-        jc.fixed_rows_mut::<3>(3).copy_from(&(rr * j.fixed_rows::<3>(3)));
-        if c.mode == JogMode::User {
-            jc = pm * j;
-        }
-        for r in c.m..6 {
-            jc.row_mut(r).fill(0.0);
-        }
-        let mut dx = Vector6::zeros();
-        for r in 0..c.m {
-            dx[r] = cmd[r];
-        }
-        // Condition number of the controlled rows over the singular values the core keeps
-        // (it truncates below 1e-5 of the largest, as KDL does).
-        let sv = DMatrix::from_fn(c.m, N, |r, k| jc[(r, k)]).singular_values();
-        let smax = sv.max();
-        let kept = sv.iter().copied().filter(|s| *s > 1e-5 * smax.max(1.0)).fold(f64::INFINITY, f64::min);
-        let kappa = if kept.is_finite() { smax / kept } else { 1.0 };
-        if o.dq.norm() > 0.0 {
-            moved += 1;
-            // End-effector velocity = factor · dX (same direction), in the controlled rows
-            // (exact only without damping). Rounding: the core solves the normal equations
-            // J J^T, so the residual grows with kappa^2; the last term is rounding in J dQ.
-            let v = jc * o.dq;
-            let err = (v - dx * o.factor).norm();
-            prop_assert!(
-                c.dls
-                    || err
-                        <= (1e-6 + 1e-15 * kappa * kappa) * (o.factor * dx.norm()).max(1e-9)
-                            + 1e-12 * jc.norm() * o.dq.norm(),
-                "step {step}: |J dQ - k dX| = {err}, k = {}, kappa {kappa}, status {:?}",
-                o.factor,
-                o.status
-            );
-        } else {
-            prop_assert!(
-                matches!(o.status, Status::Ok | Status::SingularityStop | Status::JointLimitStop),
-                "{:?}",
-                o.status
-            );
-        }
-        // The null-space term moves no controlled DoF.
-        let f = Factor::new(&jc, c.m, 0.0);
-        if f.chol && o.factor_singularity >= 0.1 {
-            let dn = solve::null_space(&jc, &f, &g);
-            let e = (jc * dn).norm();
-            prop_assert!(e <= 1e-9 * g.norm().max(1.0), "null-space term moves the task by {e}");
-            // The same projection from an independent SVD pseudo-inverse of the m x N rows.
-            let jd = DMatrix::from_fn(c.m, N, |r, k| jc[(r, k)]);
-            let svd = jd.clone().svd(true, true);
-            let smin = svd.singular_values.min();
-            let kappa = svd.singular_values.max() / smin;
-            if kappa < 100.0 {
-                let pinv = svd.pseudo_inverse(1e-12).map_err(TestCaseError::fail)?;
-                let gd = DMatrix::from_column_slice(N, 1, g.as_slice());
-                let dn_ref = &gd - &pinv * (&jd * &gd);
-                let diff = (0..N).map(|k| (dn[k] - dn_ref[k]).powi(2)).sum::<f64>().sqrt();
-                // A check against gross errors (a wrong projection is off by O(|g|)); the
-                // 1e-9 criterion is the one above. The core solves the normal equations
-                // (error ~ kappa^2), and nalgebra's SVD itself is only good to ~1e-9 here.
+            if let Some(k) = alone {
                 prop_assert!(
-                    diff <= 1e-8 * kappa * kappa * g.norm().max(1.0),
-                    "null-space term differs from the SVD reference by {diff}"
+                    o.factor >= k * (1.0 - 1e-12) - 1e-15,
+                    "step {step}: the gradient lowered the factor on dX from {k} to {}",
+                    o.factor
                 );
             }
+            let cmd = (seg.dx, seg.enable);
+            if prev_cmd != Some(cmd) {
+                seg_from_rest = prev_dq.iter().all(|v| *v == 0.0);
+            }
+            prev_cmd = Some(cmd);
+
+            // The independent singularity measure, the Jacobian at Q.
+            let mut j = SMatrix::<f64, 6, N>::zeros();
+            let t = jog.kin.fk_jac(&o.q, &mut j);
+            let rt = t.r.transpose();
+            let mut jf = j;
+            match c.mode {
+                JogMode::World => {}
+                JogMode::Tool => {
+                    jf.fixed_rows_mut::<3>(0).copy_from(&(rt * j.fixed_rows::<3>(0)));
+                    jf.fixed_rows_mut::<3>(3).copy_from(&(rt * j.fixed_rows::<3>(3)));
+                }
+                JogMode::WorldTool => jf.fixed_rows_mut::<3>(3).copy_from(&(rt * j.fixed_rows::<3>(3))),
+                JogMode::User => jf = pm * j,
+            }
+            // The measure is of the controlled Jacobian at the middle of the sample, extrapolated
+            // from this sample's and the previous one's (documented).
+            let jf_mid = match prev_jf {
+                Some(pj) => jf * 1.5 - pj * 0.5,
+                None => jf,
+            };
+            prev_jf = Some(jf);
+            let sigma_mid = sigma_independent(c, &j, &jf_mid, l);
+            // "Never deeper" is about the configuration itself: its exact measure.
+            let sigma = sigma_independent(c, &j, &jf, l);
+            let cfg = JogParams::default();
+            // Inside the band the measure is exact; outside it never underestimates.
+            prop_assert!(
+                o.sigma_min >= sigma_mid * (1.0 - 1e-6) - 1e-9,
+                "step {step}: sigma_min {} < SVD {sigma_mid}",
+                o.sigma_min
+            );
+            if sigma_mid < cfg.sigma_slow && sigma_mid > 1e-6 {
+                prop_assert!(
+                    (o.sigma_min - sigma_mid).abs() <= 1e-6 * sigma_mid + 1e-9,
+                    "step {step}: sigma_min output {} but an SVD gives {sigma_mid}",
+                    o.sigma_min
+                );
+            }
+            // Never deeper: below the stop, the motion of the previous sample (dQ_k-1, which took
+            // the robot from Q_k-1 to Q_k) either raised sigma or was braking: slower than the
+            // one before it, in joint speed (|dQ|) or in the factor on dX.
+            if prev_moving_below {
+                prop_assert!(
+                    sigma >= prev_sigma * (1.0 - 1e-9) - 1e-12
+                        || prev_dq_max < prev2_dq_max
+                        || prev_factor < prev2_factor,
+                    "step {step}: below sigma_stop ({prev_sigma}) the robot moved deeper ({sigma}) without braking"
+                );
+            }
+            let moving = o.dq.iter().any(|v| *v != 0.0);
+            prev_moving_below = !c.paper && moving && sigma < cfg.sigma_stop * (1.0 - 1e-6) && prev_cmd == Some(cmd);
+            if prev_moving_below {
+                seen.below_stop += 1;
+            }
+            prev_sigma = sigma;
+            prev2_dq_max = prev_dq_max;
+            prev_dq_max = o.dq.norm();
+            prev2_factor = prev_factor;
+            prev_factor = o.factor;
+
+            // Direction, from this pose and the next (the next step integrates dQ first).
+            if moving {
+                seen.moving += 1;
+                let q_next = o.q + o.dq * TS;
+                let q_next = SVector::<f64, N>::from_fn(|i, _| q_next[i].clamp(qmin[i], qmax[i]));
+                let t_next = jog.kin.fk(&q_next);
+                let x = jog_frame_twist(c.mode, &t, &t_next, TS, &c.p);
+                let xc: Vec<f64> = (0..6).filter(|r| c.rows & (1 << r) != 0).map(|r| x[r]).collect();
+                let dc: Vec<f64> = (0..6).filter(|r| c.rows & (1 << r) != 0).map(|r| seg.dx[r]).collect();
+                let xn = xc.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let dn = dc.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let command = dn > 0.0;
+                let damped = c.dls && o.sigma_min < cfg.dls_sigma;
+                // "Moving with the command": a positive factor on dX and at least 1 % of |dX|.
+                // Factor 0 while moving is JOG braking a previous velocity along itself (status
+                // 12, or a stop that cannot be made along dX at once): counted below. Below 1 %
+                // the tool only crawls out of a stop or drifts by the second-order motion of
+                // the null-space velocity while the command is blocked (about 1e-6 |dX|).
+                if command && seg.enable && seg_from_rest && !damped && o.status == Status::Braking {
+                    seen.forced_braking += 1;
+                }
+                if command && seg.enable && seg_from_rest && !damped && xn >= 0.01 * dn && o.factor > 0.0 {
+                    let a = angle_deg(&xc, &dc);
+                    seen.direction_checked += 1;
+                    seen.worst_angle = seen.worst_angle.max(a);
+                    prop_assert!(
+                        a <= 1.0,
+                        "step {step}: the tool moves {a:.3} deg off dX (status {:?}, factor {}, sigma {sigma})",
+                        o.status,
+                        o.factor
+                    );
+                }
+                if !command && seg.enable && c.optimize && prev_dq.iter().all(|v| *v == 0.0) {
+                    // Pure null-space motion from rest: no controlled DoF moves (to second order).
+                    // 1 % of what the joint speed could move the task (|J| |dQ|).
+                    let bound = 1e-2 * j.norm() * o.dq.norm();
+                    prop_assert!(
+                        xn <= bound + 1e-12,
+                        "step {step}: null-space motion moves the task by {xn} > {bound}"
+                    );
+                }
+            }
+            match o.status {
+                Status::SingularityStop => seen.guard_stops += 1,
+                Status::JointLimitStop => seen.limit_stops += 1,
+                Status::Braking => seen.braking += 1,
+                _ => {}
+            }
+            prev_t = t;
+            prev_dq = o.dq;
         }
     }
-    Ok((moved, moved_in_stop_region))
+    let _ = prev_t;
+    seen.landings = watch.landings;
+    Ok(seen)
 }
 
-static MOVED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-static CASES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-static IN_REGION: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static CASES: AtomicUsize = AtomicUsize::new(0);
+static TOTALS: [AtomicUsize; 8] = [const { AtomicUsize::new(0) }; 8];
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 512, failure_persistence: None, ..ProptestConfig::default() })]
     #[test]
     fn jog_is_safe_on_random_robots(c in case()) {
-        let (moved, in_region) = match c.robot.joints() {
+        let s = match c.robot.joints() {
+            1 => run::<1>(&c)?,
+            2 => run::<2>(&c)?,
             3 => run::<3>(&c)?,
             4 => run::<4>(&c)?,
             5 => run::<5>(&c)?,
@@ -313,81 +449,16 @@ proptest! {
             9 => run::<9>(&c)?,
             n => unreachable!("{n}"),
         };
-        let total = MOVED.fetch_add(moved, std::sync::atomic::Ordering::Relaxed) + moved;
-        let cases = CASES.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-        let region = IN_REGION.fetch_add(in_region, std::sync::atomic::Ordering::Relaxed) + in_region;
-        if std::env::var_os("JOG_PROP_STATS").is_some() {
-            eprintln!("case {cases}: n={} m={} {:?} opt={} moved {moved}/{STEPS} ({in_region} leaving a stop); total moved {total}, leaving {region}", c.robot.joints(), c.m, c.mode, c.optimize);
+        let n = CASES.fetch_add(1, Relaxed) + 1;
+        for (t, v) in TOTALS.iter().zip([s.moving, s.direction_checked, s.guard_stops, s.limit_stops, s.braking, s.below_stop, s.landings, s.forced_braking]) {
+            t.fetch_add(v, Relaxed);
         }
-    }
-}
-
-/// A case the random search once found (before the fix): leaving a singularity next to a
-/// joint limit, the limit shortened the predicted step and `k_s` fell tenfold (0.0034 to
-/// 0.00034). Kept as a fixed regression test of the never-deeper property.
-#[test]
-fn leaving_a_singularity_next_to_a_joint_limit_never_goes_deeper() {
-    let c = Case {
-        robot: Robot {
-            dh: vec![
-                DhRow {
-                    d: 0.0,
-                    a: 0.1391486854563994,
-                    alpha: -std::f64::consts::FRAC_PI_2,
-                    theta: 0.0,
-                    kind: JointType::Revolute,
-                    label: String::new(),
-                },
-                DhRow {
-                    d: 0.24563719500827524,
-                    a: 0.2911084111005171,
-                    alpha: 2.660710238942141,
-                    theta: 2.429251707526631,
-                    kind: JointType::Revolute,
-                    label: String::new(),
-                },
-                DhRow {
-                    d: 0.19728336812010788,
-                    a: 0.24333378826915988,
-                    alpha: 1.7493854794200567,
-                    theta: -2.1283008731979436,
-                    kind: JointType::Prismatic,
-                    label: String::new(),
-                },
-            ],
-            comp: Compensation {
-                base: Pose { xyz: [0.0, 0.0, 0.0], zyx: [-0.8144938085116863, 0.0, 0.0] },
-                end_eff: Pose {
-                    xyz: [0.14977416732726795, -0.49379486513318094, 0.37579190200185203],
-                    zyx: [0.0, 0.0, 0.0],
-                },
-            },
-            limits: Some(vec![
-                Limit { label: String::new(), qmin: -0.25, qmax: 2.4834813712467967, dqmax: None },
-                Limit { label: String::new(), qmin: -1.8151511381834784, qmax: 0.4591823855530681, dqmax: None },
-                Limit { label: String::new(), qmin: -0.3671089870732699, qmax: 0.05, dqmax: None },
-            ]),
-        },
-        q0: vec![1.802657862718502, 0.34584667576662365, -0.36685219116757184],
-        m: 3,
-        mode: JogMode::World,
-        p: [
-            1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-            1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-        ],
-        optimize: false,
-        dls: false,
-        gain: 0.0,
-        commands: vec![
-            [1.7390932642034798, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ],
-        factor_min: 0.02,
-    };
-    // Every step's checks (the never-deeper one failed at step 1 before the fix).
-    if let Err(e) = run::<3>(&c) {
-        panic!("{e}");
+        if std::env::var_os("JOG_PROP_STATS").is_some() {
+            let t: Vec<usize> = TOTALS.iter().map(|t| t.load(Relaxed)).collect();
+            eprintln!(
+                "case {n}: n={} rows={:06b} {:?} opt={} dls={} worst angle {:.4} deg; totals: moving {} direction-checked {} guard-stop {} limit-stop {} braking {} moving-below-stop {} landings {} forced-braking {}",
+                c.robot.joints(), c.rows, c.mode, c.optimize, c.dls, s.worst_angle, t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7]
+            );
+        }
     }
 }

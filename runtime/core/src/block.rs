@@ -260,6 +260,9 @@ pub struct InitCtx<'a> {
     loaded: Vec<LoadedFile>,
     pub(crate) input_types: Vec<Option<SignalType>>,
     pub(crate) output_types: Vec<Option<SignalType>>,
+    /// Per input: is a link connected to it? `None` when unknown (a block built by hand, where
+    /// every input can be set).
+    connected: Option<Vec<bool>>,
 }
 
 impl<'a> InitCtx<'a> {
@@ -288,6 +291,22 @@ impl<'a> InitCtx<'a> {
             loaded: Vec::new(),
             input_types: spec.inputs.iter().map(scalar).collect(),
             output_types: spec.outputs.iter().map(scalar).collect(),
+            connected: None,
+        }
+    }
+
+    /// Tells `init` which inputs the diagram connects (the loader calls this).
+    pub fn with_connected(mut self, connected: Vec<bool>) -> Self {
+        self.connected = Some(connected);
+        self
+    }
+
+    /// Is input `port` connected by a link? True where the loader did not say (a block built
+    /// by hand, as in tests, can have every input set), and for an unknown port name.
+    pub fn is_connected(&self, port: &str) -> bool {
+        match (&self.connected, self.spec.input_index(port)) {
+            (Some(c), Some(i)) => c.get(i).copied().unwrap_or(true),
+            _ => true,
         }
     }
 
@@ -527,5 +546,29 @@ pub fn default_text(d: ParamDefault) -> String {
         ParamDefault::Required => "required".into(),
         ParamDefault::Optional => "optional".into(),
         d => ParamValue::from_default(d).map(|v| v.to_toml_text()).unwrap_or_default(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    static SPEC: BlockSpec = BlockSpec {
+        name: "T",
+        summary: "",
+        doc: "",
+        inputs: &[PortSpec::real("a", ""), PortSpec::real("b", "")],
+        outputs: &[],
+        params: &[],
+    };
+
+    #[test]
+    fn is_connected_says_what_the_loader_said_and_true_when_unknown() {
+        let params = BTreeMap::new();
+        let ctx = InitCtx::new("t", &SPEC, 0.001, &params, Path::new("."), &DiskFiles);
+        assert!(ctx.is_connected("a") && ctx.is_connected("b"), "unknown: every input may be set");
+        let ctx = ctx.with_connected(vec![true, false]);
+        assert!(ctx.is_connected("a") && !ctx.is_connected("b"));
+        assert!(ctx.is_connected("nope"));
     }
 }

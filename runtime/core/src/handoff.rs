@@ -17,13 +17,16 @@ pub struct Reader {
     output: triple_buffer::Output<Value>,
     /// Number of publications seen (0 until the writer first publishes).
     pub updates: u64,
+    /// Reads since the last new value (the value's age in reader ticks); -1 until the first
+    /// publication.
+    pub age: i64,
 }
 
 /// A hand-off channel initialised with `initial` (the value the reader sees until the writer
 /// publishes).
 pub fn channel(initial: &Value) -> (Writer, Reader) {
     let (input, output) = triple_buffer::triple_buffer(initial);
-    (Writer { input }, Reader { output, updates: 0 })
+    (Writer { input }, Reader { output, updates: 0, age: -1 })
 }
 
 impl Writer {
@@ -35,11 +38,15 @@ impl Writer {
 }
 
 impl Reader {
-    /// Copies the newest published value into `dst`. Returns true if it was new.
+    /// Copies the newest published value into `dst` and updates [`Reader::age`]. Returns true
+    /// if it was new.
     pub fn read_into(&mut self, dst: &mut Value) -> bool {
         let fresh = self.output.update();
         if fresh {
             self.updates += 1;
+            self.age = 0;
+        } else if self.age >= 0 {
+            self.age = self.age.saturating_add(1);
         }
         dst.copy_from(self.output.output_buffer());
         fresh
@@ -67,11 +74,19 @@ pub static INPORT_SPEC: BlockSpec = BlockSpec {
     summary: "Reads the newest value published by the Outport of the same name in another task.",
     doc: "At each tick of the reading task the Inport outputs the newest value published by a \
 tick of the writing task that completed before this tick started; zero (false, 0, zero vector) \
-until the first publication. It never waits and never allocates. In simulated time, tasks \
-released at the same instant run in priority order (highest first), so a faster, higher-priority \
-reader sees the value published by the writer's previous tick.",
+until the first publication. `age` says how old it is: 0 on the tick a new value arrives, then \
+1, 2, ... for every tick of the reading task without a new one (so a stalled writer shows as a \
+growing age); -1 until the first publication. It never waits and never allocates. In simulated \
+time, tasks released at the same instant run in priority order (highest first), so a faster, \
+higher-priority reader sees the value published by the writer's previous tick.",
     inputs: &[],
-    outputs: &[PortSpec::new("y", Kind::Real, "the newest published value (the Outport input's type)")],
+    outputs: &[
+        PortSpec::new("y", Kind::Real, "the newest published value (the Outport input's type)"),
+        PortSpec::int(
+            "age",
+            "ticks of this task since the value was published (0: new this tick; -1: never published)",
+        ),
+    ],
     params: &[],
 };
 
@@ -111,5 +126,6 @@ impl Block for InportBlock {
         if let Some(y) = io.output_mut(0) {
             self.reader.read_into(y);
         }
+        io.set_int(1, self.reader.age);
     }
 }

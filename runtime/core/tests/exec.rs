@@ -59,7 +59,8 @@ fn sim_handoff_reader_sees_completed_writer_ticks() {
     // t = 10k ms sees the count of fast ticks 0..=10k, i.e. 10k + 1.
     let (_, trace) = sim(TWO_TASKS, 1.0);
     let trace = trace.lock().unwrap();
-    let slow: Vec<f64> = trace.iter().filter(|(t, ..)| t == "slow").map(|(_, _, s)| s[1].as_real()).collect();
+    // The slow task's signals: the Inport's y and age, then the gain's output.
+    let slow: Vec<f64> = trace.iter().filter(|(t, ..)| t == "slow").map(|(_, _, s)| s[2].as_real()).collect();
     for (k, y) in slow.iter().enumerate() {
         assert_eq!(*y, (10 * k + 1) as f64, "slow tick {k}");
     }
@@ -67,9 +68,36 @@ fn sim_handoff_reader_sees_completed_writer_ticks() {
     let swapped = TWO_TASKS.replace("name = \"slow\"\nfactor = 10", "name = \"slow\"\nfactor = 10\npriority = 95");
     let (_, trace) = sim(&swapped, 1.0);
     let trace = trace.lock().unwrap();
-    let slow: Vec<f64> = trace.iter().filter(|(t, ..)| t == "slow").map(|(_, _, s)| s[1].as_real()).collect();
+    let slow: Vec<f64> = trace.iter().filter(|(t, ..)| t == "slow").map(|(_, _, s)| s[2].as_real()).collect();
     for (k, y) in slow.iter().enumerate() {
         assert_eq!(*y, (10 * k) as f64, "slow tick {k} with the slow task first");
+    }
+}
+
+/// The Inport's `age`: a 100 Hz writer read by a 1 kHz task. -1 before the first publication;
+/// 0 on the tick a new value arrives, then one more per tick without a new one (9 at most, the
+/// writer's period being 10 reader ticks).
+#[test]
+fn inport_age_counts_reader_ticks_since_the_last_publication() {
+    let text = "[executive]\ntick = 0.001\n\
+        [[task]]\nname = \"slow\"\nfactor = 10\n\
+        [[task.block]]\nname = \"count\"\ntype = \"TCOUNT\"\n\
+        [[task.block]]\nname = \"n\"\ntype = \"Outport\"\n\
+        [[task.link]]\nfrom = \"count.y\"\nto = \"n.u\"\n\
+        [[task]]\nname = \"fast\"\n\
+        [[task.block]]\nname = \"n\"\ntype = \"Inport\"\n\
+        [[task.block]]\nname = \"g\"\ntype = \"TGAIN\"\nparams = { k = 1.0 }\n\
+        [[task.link]]\nfrom = \"n.y\"\nto = \"g.u\"\n";
+    let (rec, trace, _) = common::mem_recorder();
+    let opts = RunOptions { duration_ns: Some(100_000_000), ..Default::default() };
+    run_sim(load(text), &opts, Some(rec)).unwrap();
+    let trace = trace.lock().unwrap();
+    let ages: Vec<i64> = trace.iter().filter(|(t, ..)| t == "fast").map(|(_, _, s)| s[1].as_int()).collect();
+    assert_eq!(ages.len(), 100);
+    // The faster (higher-priority) reader runs first at equal instants: nothing yet at tick 0.
+    assert_eq!(ages[0], -1);
+    for (k, age) in ages.iter().enumerate().skip(1) {
+        assert_eq!(*age, ((k - 1) % 10) as i64, "fast tick {k}");
     }
 }
 

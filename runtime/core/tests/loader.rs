@@ -239,7 +239,11 @@ fn handoffs_pair_outports_and_inports_by_name() {
         [[task.block]]\nname = \"w\"\ntype = \"TVEC\"\nparams = { n = 2 }\n\
         [[task.link]]\nfrom = \"x.y\"\nto = \"w.v\"\n";
     let plan = load(text).unwrap();
-    assert_eq!(plan.tasks[1].blocks[0].output_types, vec![rexy_runtime::SignalType::Vector(2)]);
+    // The value, with its Outport's type, and its age.
+    assert_eq!(
+        plan.tasks[1].blocks[0].output_types,
+        vec![rexy_runtime::SignalType::Vector(2), rexy_runtime::SignalType::Int]
+    );
     // The default priorities put the faster task first.
     assert!(plan.tasks[1].priority > plan.tasks[0].priority);
     // An Inport without an Outport, and a size mismatch through the hand-off.

@@ -192,6 +192,10 @@ impl Loader<'_> {
             return Err(self.err(span, "`offset` is too long (at most 100000 s)"));
         }
         let period_s = factor as f64 * tick_ns as f64 * 1e-9;
+        // The inputs links name, so that `init` can ask whether an input is connected (links are
+        // validated against the built blocks afterwards; an entry that names nothing is ignored).
+        let linked: Vec<String> =
+            ts.links.iter().filter_map(|l| l.get_ref().targets().ok()).flatten().map(|to| to.into_inner()).collect();
         let mut blocks: Vec<PBlock> = Vec::new();
         for b in &ts.blocks {
             let bname = b.get_ref().name.get_ref();
@@ -204,12 +208,19 @@ impl Loader<'_> {
                     ),
                 ));
             }
-            blocks.push(self.block(b, name, period_s, files)?);
+            blocks.push(self.block(b, name, period_s, files, &linked)?);
         }
         Ok(PTask { name: name.clone(), factor, priority, offset_ticks, blocks, links: Vec::new() })
     }
 
-    fn block(&self, b: &Spanned<BlockSection>, task: &str, period_s: f64, files: &mut Vec<LoadedFile>) -> R<PBlock> {
+    fn block(
+        &self,
+        b: &Spanned<BlockSection>,
+        task: &str,
+        period_s: f64,
+        files: &mut Vec<LoadedFile>,
+        linked: &[String],
+    ) -> R<PBlock> {
         let bs = b.get_ref();
         let name = bs.name.get_ref();
         if name.is_empty() || name.contains(['.', '/', ' ']) {
@@ -222,7 +233,7 @@ impl Loader<'_> {
                 return Err(self.err(k.span(), format!("{type_name} blocks take no parameters")));
             }
             let (spec, role, in_types, out_types) = if type_name == "Inport" {
-                (&INPORT_SPEC, Role::Inport, vec![], vec![None])
+                (&INPORT_SPEC, Role::Inport, vec![], vec![None, Some(SignalType::Int)])
             } else {
                 (&OUTPORT_SPEC, Role::Outport, vec![None], vec![])
             };
@@ -238,7 +249,12 @@ impl Loader<'_> {
         let spec = entry.spec;
         let params = self.params(bs, spec)?;
         let dir = self.path.parent().unwrap_or(Path::new("."));
-        let mut ctx = InitCtx::new(name, spec, period_s, &params, dir, self.files);
+        let connected = spec
+            .inputs
+            .iter()
+            .map(|p| linked.iter().any(|to| to.split_once('.') == Some((name.as_str(), p.name))))
+            .collect();
+        let mut ctx = InitCtx::new(name, spec, period_s, &params, dir, self.files).with_connected(connected);
         let block = (entry.build)(&mut ctx).map_err(|e| self.init_error(e, bs, task))?;
         files.extend(ctx.take_loaded());
         let (in_types, out_types) = ctx.port_types().map_err(|p| {

@@ -1,0 +1,170 @@
+//! The kinematics of one configuration as JOG needs them: the controlled Jacobian for the jog
+//! mode and controlled rows, its factorisation, the singularity guard's measure and the
+//! probes that predict it along a joint direction.
+
+// Index loops over the six rows read like the algorithms they implement.
+#![allow(clippy::needless_range_loop)]
+
+use super::guard::{Estimator, GuardKind, Probe};
+use super::{Eval, JogCore, JogMode, factor_of};
+use crate::kin::Frame;
+use crate::solve::{self, Factor};
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector6};
+
+impl<const N: usize> JogCore<N> {
+    pub(super) fn m(&self) -> usize {
+        self.params.ctrl_dofs.min(6)
+    }
+
+    /// The jog-frame Jacobian's controlled rows, compacted to rows `0..m`.
+    pub(super) fn controlled(&self, j: &SMatrix<f64, 6, N>, r: &Matrix3<f64>, p: &Matrix6<f64>) -> SMatrix<f64, 6, N> {
+        let full = match self.params.mode {
+            JogMode::World => *j,
+            JogMode::Tool | JogMode::WorldTool => {
+                let mut out = *j;
+                let rt = r.transpose();
+                if self.params.mode == JogMode::Tool {
+                    out.fixed_rows_mut::<3>(0).copy_from(&(rt * j.fixed_rows::<3>(0)));
+                }
+                out.fixed_rows_mut::<3>(3).copy_from(&(rt * j.fixed_rows::<3>(3)));
+                out
+            }
+            JogMode::User => p * j,
+        };
+        let m = self.m();
+        let rows = &self.params.ctrl_rows;
+        if m == 6 || (0..m).all(|k| rows[k] == k) {
+            let mut jc = full;
+            for i in m..6 {
+                jc.row_mut(i).fill(0.0);
+            }
+            return jc;
+        }
+        let mut jc = SMatrix::<f64, 6, N>::zeros();
+        for k in 0..m {
+            jc.row_mut(k).copy_from(&full.row(rows[k]));
+        }
+        jc
+    }
+
+    /// `T_e^b`, the controlled Jacobian, its factorisation and the guard's row scaling at `q`.
+    ///
+    /// With `prev`, the controlled Jacobian of the previous sample, the one factored is
+    /// extrapolated to the middle of this sample, `J_mid = 1.5 J_k - 0.5 J_k-1` (the robot moved
+    /// by `dQ_k-1 Ts` in between, about as far as it will move now): a joint velocity solved on
+    /// `J_mid` moves the tool along `dX` over the whole sample (the chord from `Q_k` to
+    /// `Q_k+1`), not only at its start, to second order in `Ts`. `Eval::jc_now` keeps `J_k`.
+    pub(super) fn eval(&self, q: &SVector<f64, N>, p: &Matrix6<f64>, prev: Option<&SMatrix<f64, 6, N>>) -> Eval<N> {
+        let mut j = SMatrix::<f64, 6, N>::zeros();
+        let t_eb = self.kin.fk_jac(q, &mut j);
+        let user = self.params.mode == JogMode::User;
+        let pm = if user { self.params.user_frame.p(&t_eb, p) } else { *p };
+        let jc_now = self.controlled(&j, &t_eb.r, &pm);
+        let jc = match prev {
+            Some(jp) => jc_now * 1.5 - jp * 0.5,
+            None => jc_now,
+        };
+        let m = self.m();
+        let f = Factor::new(&jc, m, 0.0);
+        let l = self.char_length;
+        let mut rinv = [0.0; 6];
+        for k in 0..m {
+            if f.is_zero_row(k) {
+                continue;
+            }
+            let r = self.params.ctrl_rows[k];
+            rinv[k] = if user {
+                let mut s = 0.0;
+                for c in 0..6 {
+                    let v = pm[(r, c)] * if c < 3 { l } else { 1.0 };
+                    s += v * v;
+                }
+                s.sqrt()
+            } else if r < 3 {
+                l
+            } else {
+                1.0
+            };
+        }
+        Eval { t_eb, jc, jc_now, f, rinv }
+    }
+
+    /// The guard's measure at `e` from the estimator `est`: one inverse-iteration step when it
+    /// shows the configuration well outside the band (`quick`), else converged or exact.
+    pub(super) fn sigma(&self, e: &Eval<N>, est: &mut Estimator, quick_above: f64) -> f64 {
+        let wf;
+        let f = if self.prismatic {
+            let mut jw = e.jc;
+            for c in 0..N {
+                for r in 0..6 {
+                    jw[(r, c)] *= self.col_scale[c];
+                }
+            }
+            wf = Factor::new(&jw, self.m(), 0.0);
+            &wf
+        } else {
+            &e.f
+        };
+        if let Some(first) = est.step(f, &e.rinv) {
+            if first.converged() || (est.warm && first.sigma() >= quick_above) {
+                return first.sigma();
+            }
+            if let Some(c) = est.converge(f, &e.rinv) {
+                return c.sigma();
+            }
+        }
+        let mut rs = [0.0; 6];
+        for k in 0..6 {
+            if e.rinv[k] > 0.0 {
+                rs[k] = 1.0 / e.rinv[k];
+            }
+        }
+        solve::sigma_min_weighted(&e.jc, &rs, &self.col_scale)
+    }
+
+    /// The paper's `k_s` for `dxc` at `e` (undamped pseudo-inverse).
+    pub(super) fn k_s(&self, e: &Eval<N>, dxc: &Vector6<f64>) -> f64 {
+        let d = solve::particular(&e.jc, &e.f, dxc);
+        if d.iter().all(|v| v.is_finite()) { factor_of(&d, &self.dqmax).0 } else { 0.0 }
+    }
+
+    /// The guard's measure at `q` and `q +- dir tau` (clamped into the limits), all exact
+    /// (no extrapolation): how the measure changes along `dir` from the present configuration.
+    /// `step` is this sample's largest step along `dir` (same units as `tau`).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn probe(
+        &self,
+        q: &SVector<f64, N>,
+        p: &Matrix6<f64>,
+        dxc: &Vector6<f64>,
+        dir: &SVector<f64, N>,
+        tau: f64,
+        step: f64,
+    ) -> Probe {
+        let at = |t: f64| {
+            let qt = if t == 0.0 { *q } else { self.integrate(q, dir, t) };
+            let e = self.eval(&qt, p, None);
+            match self.cfg.kind {
+                GuardKind::Sigma => {
+                    let mut est = self.est;
+                    self.sigma(&e, &mut est, f64::INFINITY)
+                }
+                GuardKind::Factor => self.k_s(&e, dxc),
+            }
+        };
+        Probe { behind: at(-tau), at: at(0.0), ahead: at(tau), tau, step }
+    }
+
+    /// The minimum-norm joint velocity `J+ dX` at `q` for the configured mode and controlled
+    /// DoFs (no optimisation, no scaling, no limits), with `T_e^b`. `dx` holds the `m`
+    /// controlled entries; `p` is the 6x6 `P` (column-major) for the user mode.
+    pub fn min_norm(&self, q: &SVector<f64, N>, dx: &[f64], p: &[f64]) -> (SVector<f64, N>, Frame) {
+        let mut d = Vector6::zeros();
+        for i in 0..self.m() {
+            d[i] = dx.get(i).copied().unwrap_or(0.0);
+        }
+        let pm = if p.len() == 36 { Matrix6::from_column_slice(p) } else { Matrix6::identity() };
+        let e = self.eval(q, &pm, None);
+        (solve::particular(&e.jc, &e.f, &d), e.t_eb)
+    }
+}

@@ -8,7 +8,7 @@ use super::format::{BlockSection, DiagramFile, LinkSection, TaskSection};
 use super::order::execution_order;
 use super::{BlockInstance, Plan, TaskPlan};
 use crate::block::{Block, BlockSpec, DiskFiles, FileSource, InitCtx, InitError, LoadedFile, PortDefault};
-use crate::error::{LoadError, line_col};
+use crate::error::{LoadError, Location, line_col};
 use crate::handoff::{self, INPORT_SPEC, InportBlock, OUTPORT_SPEC, OutportBlock, Reader, Writer};
 use crate::param::{ParamDefault, ParamKind, ParamSpec, ParamValue};
 use crate::registry::{Registry, closest};
@@ -553,7 +553,7 @@ impl Loader<'_> {
                 for (tj, u) in tasks.iter().enumerate() {
                     for (bj, c) in u.blocks.iter().enumerate() {
                         if matches!(c.role, Role::Inport) && c.name == b.name {
-                            let (w, r) = handoff::channel(&ty.zero());
+                            let (w, r) = handoff::channel(&Value::zero(ty));
                             ws.push(w);
                             readers.insert((tj, bj), r);
                         }
@@ -561,9 +561,8 @@ impl Loader<'_> {
                 }
                 if ws.is_empty() {
                     warnings.push(format!(
-                        "{}:{}: Outport `{}` in task `{}` has no Inport of the same name: nobody reads it",
-                        self.path.display(),
-                        self.line(&b.span),
+                        "{}: Outport `{}` in task `{}` has no Inport of the same name: nobody reads it",
+                        Location::new(self.path, self.line(&b.span), 0),
                         b.name,
                         t.name
                     ));
@@ -605,7 +604,7 @@ impl Loader<'_> {
             for &bi in &order {
                 first_out[bi] = signals.len();
                 for ty in &t.blocks[bi].out_types {
-                    signals.push(ty.unwrap_or(SignalType::Real).zero());
+                    signals.push(Value::zero(ty.unwrap_or(SignalType::Real)));
                 }
             }
             let mut inputs: Vec<Vec<usize>> = vec![Vec::new(); t.blocks.len()];
@@ -615,7 +614,7 @@ impl Loader<'_> {
                         Some(l) => first_out[l.src.0] + l.src.1,
                         None => {
                             let ty = b.in_types[pi].unwrap_or(SignalType::Real);
-                            signals.push(p.default.value(ty));
+                            signals.push(Value::unconnected(p.default, ty));
                             signals.len() - 1
                         }
                     };

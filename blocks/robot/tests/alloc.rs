@@ -1,20 +1,31 @@
 //! The real-time path allocates nothing: a counting global allocator around many JOG steps
-//! (every mode, optimisation, DLS, singularity stop and leave, joint-limit stop) and critFcn
-//! steps with obstacles.
+//! (every mode, optimisation, DLS, singularity slow-down, stop and leave with the guard's
+//! probes, both guards, braked stops, reversals, row subsets, stale gradients, user frames,
+//! joint-limit stops) and critFcn steps with obstacles.
 
 mod common;
 use rexy_runtime::testing::Harness;
 use rexy_runtime::{ParamValue, Value};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-static COUNTING: AtomicBool = AtomicBool::new(false);
+
+thread_local! {
+    /// Counting is on for the stepping thread only: the test harness's own threads may
+    /// allocate at any time.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.alloc(l) }
@@ -23,7 +34,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.realloc(p, l, n) }
@@ -53,9 +64,9 @@ fn count(h: &mut Harness, n: usize, mut between: impl FnMut(&mut Harness, usize)
     for i in 0..n {
         between(h, i); // setting inputs may allocate (it is the test's, not the block's)
         ALLOCS.store(0, Ordering::Relaxed);
-        COUNTING.store(true, Ordering::Relaxed);
+        COUNTING.with(|c| c.set(true));
         h.step();
-        COUNTING.store(false, Ordering::Relaxed);
+        COUNTING.with(|c| c.set(false));
         total += ALLOCS.load(Ordering::Relaxed);
     }
     total
@@ -101,6 +112,64 @@ fn jog_and_critfcn_steps_allocate_nothing() {
         });
         assert_eq!(allocs, 0, "{robot}: JOG step allocated {allocs} times");
         assert!(h.vector("Q").iter().all(|v| v.is_finite()));
+    }
+
+    // Into the wrist singularity and back (the guard's band: probes, slow-down, stop, leave),
+    // with a redundant row subset and the null-space term, ENABLE toggled, the gradient's age
+    // going stale and never published; with either guard; and a built-in user frame.
+    let wrist = [0.098458, -0.098983, 0.209431, 0.199485, -0.852937, -0.496903];
+    let mut exercised = std::collections::BTreeSet::new();
+    for (robot, extra) in [
+        ("industrial6", vec![("dls_lambda", ParamValue::Real(0.05))]),
+        (
+            "industrial6",
+            vec![("ctrlDoFs", ParamValue::Str("vx,vy,vz,wx,wy".into())), ("optimize", ParamValue::Bool(true))],
+        ),
+        ("industrial6", vec![("singularityGuard", ParamValue::Str("factor".into()))]),
+        (
+            "robin1",
+            vec![
+                ("numOfCtrDoFs", ParamValue::Int(2)),
+                ("JOGmode", ParamValue::Int(3)),
+                ("userFrame", ParamValue::Str("laserPlane".into())),
+                ("planeOrigin", ParamValue::RealVec(vec![0.6, 0.0, 0.0])),
+                ("planeNormal", ParamValue::RealVec(vec![-1.0, 0.0, 0.0])),
+                ("planeX", ParamValue::RealVec(vec![0.0, -1.0, 0.0])),
+                ("optimize", ParamValue::Bool(true)),
+            ],
+        ),
+    ] {
+        let mut h = Harness::new::<rexy_robot::Jog>(&params(robot, extra), 0.001).unwrap();
+        let n = h.vector("Q").len();
+        let start: Vec<f64> = if n == 6 { vec![0.2, -0.4, 0.3, 0.4, 0.4, -0.2] } else { vec![0.05; n] };
+        h.set_vector("Q_init", &start);
+        h.set_vector("critFcn_dW_dQ", &vec![0.3; n]);
+        let mut seen = std::collections::BTreeSet::new();
+        let allocs = count(&mut h, 4000, |h, i| {
+            let s = if i < 2000 { 1.0 } else { -1.0 };
+            h.set_vector("dX", &wrist.map(|v| v * s));
+            h.set_bool("ENABLE", !(2500..2600).contains(&i));
+            h.set_int(
+                "critFcn_age",
+                if (3000..3300).contains(&i) {
+                    500
+                } else if i == 3500 {
+                    -1
+                } else {
+                    (i % 20) as i64
+                },
+            );
+            seen.insert(h.int("iStatus"));
+        });
+        assert_eq!(allocs, 0, "{robot}: JOG step allocated {allocs} times");
+        if robot == "industrial6" && h.int("iE") == 0 && seen.contains(&2) {
+            assert!(seen.contains(&3), "{robot}: the guard's stop was exercised: {seen:?}");
+        }
+        exercised.extend(seen);
+    }
+
+    for status in [2, 3, 4, 7, 9, 11, 12] {
+        assert!(exercised.contains(&status), "iStatus {status} exercised: {exercised:?}");
     }
 
     let extra = vec![("numOfObstacles", ParamValue::Int(2))];

@@ -78,6 +78,19 @@ impl Script {
     }
 }
 
+/// JOG's motion guarantees checked on a whole run from the recorded `Q` and `dQ` alone against
+/// the robot's files (`common::Watch`: velocity, acceleration from consecutive `dQ`, position
+/// limits, the integration, landing on a limit), with the block's defaults where the files
+/// leave a column out.
+fn check_motion(trace: &[Sample], robot: &str) -> common::Watch {
+    let d = rexy_robot::jog::JogParams::default();
+    let mut watch = common::Watch::new(common::Limits::of(&common::shipped(robot), d.dq_max, d.ddq_max), 0.001);
+    for s in trace {
+        watch.sample(s.vec("Q"), s.vec("dQ")).unwrap_or_else(|e| panic!("{robot}, t = {:.3} s: {e}", s.t()));
+    }
+    watch
+}
+
 fn max_joint_difference(a: &[Sample], b: &[Sample], until: usize) -> f64 {
     a.iter()
         .zip(b)
@@ -123,6 +136,9 @@ fn robin1_joint_limit_avoidance_lets_the_laser_draw_the_square() {
     let on = &sim::run("jog_robin1.toml", &[], &["JOG_robin1"], SECONDS)["JOG_robin1"];
     let off = &sim::run("jog_robin1.toml", &["jog.JOG_robin1.optimize=false"], &["JOG_robin1"], SECONDS)["JOG_robin1"];
     assert_eq!(on.len(), off.len());
+    for trace in [on, off] {
+        check_motion(trace, "robin1");
+    }
     let s0 = spot(&robot, on[0].vec("Q"));
     // How far the spot is from where the script has taken it, at each sample.
     let deviation = |trace: &[Sample]| {
@@ -251,6 +267,9 @@ fn robin2_obstacle_avoidance_keeps_the_arm_off_the_inlet_pipes() {
     let on = &sim::run("jog_robin2.toml", &[], &["JOG_robin2"], SECONDS)["JOG_robin2"];
     let off = &sim::run("jog_robin2.toml", &["jog.JOG_robin2.optimize=false"], &["JOG_robin2"], SECONDS)["JOG_robin2"];
     assert_eq!(on.len(), off.len());
+    for trace in [on, off] {
+        check_motion(trace, "robin2");
+    }
 
     // The probe scans on the surface, as commanded, in both runs.
     let p0 = probe(&robot.tool_pose(on[0].vec("Q")));

@@ -91,6 +91,13 @@ fn check_motion(trace: &[Sample], robot: &str) -> common::Watch {
     watch
 }
 
+/// critFcn's gradient reaches JOG over the hand-off, fresh (its age wired to `critFcn_age`):
+/// after the first slow-task period JOG never reports it stale.
+fn gradient_reached_jog(trace: &[Sample]) {
+    let stale = trace.iter().filter(|s| s.t() > 0.02 && s.get("gradientStale").as_bool()).count();
+    assert_eq!(stale, 0, "samples with a stale gradient after the first 20 ms");
+}
+
 fn max_joint_difference(a: &[Sample], b: &[Sample], until: usize) -> f64 {
     a.iter()
         .zip(b)
@@ -136,9 +143,16 @@ fn robin1_joint_limit_avoidance_lets_the_laser_draw_the_square() {
     let on = &sim::run("jog_robin1.toml", &[], &["JOG_robin1"], SECONDS)["JOG_robin1"];
     let off = &sim::run("jog_robin1.toml", &["jog.JOG_robin1.optimize=false"], &["JOG_robin1"], SECONDS)["JOG_robin1"];
     assert_eq!(on.len(), off.len());
-    for trace in [on, off] {
-        check_motion(trace, "robin1");
-    }
+    let (watch_on, watch_off) = (check_motion(on, "robin1"), check_motion(off, "robin1"));
+    // Without avoidance a joint lands on its limit (braked: at most ddqmax Ts, checked by the
+    // watch), with it none does.
+    assert!(
+        watch_off.landings > 0 && watch_on.landings == 0,
+        "landings: off {}, on {}",
+        watch_off.landings,
+        watch_on.landings
+    );
+    gradient_reached_jog(on);
     let s0 = spot(&robot, on[0].vec("Q"));
     // How far the spot is from where the script has taken it, at each sample.
     let deviation = |trace: &[Sample]| {
@@ -198,6 +212,8 @@ fn robin1_joint_limit_avoidance_lets_the_laser_draw_the_square() {
 /// Main pipe of `jog_robin2.toml`: axis = base z, radius 0.20 m; the girth weld at z = 0.27 m.
 const PIPE_RADIUS: f64 = 0.20;
 const WELD_Z: f64 = 0.27;
+/// The probe, on the main pipe's surface, passes closer than this to an inlet pipe (m).
+const PROBE_NEAR_INLET: f64 = 0.10;
 
 struct Inlet {
     c: Vector3<f64>,
@@ -270,6 +286,7 @@ fn robin2_obstacle_avoidance_keeps_the_arm_off_the_inlet_pipes() {
     for trace in [on, off] {
         check_motion(trace, "robin2");
     }
+    gradient_reached_jog(on);
 
     // The probe scans on the surface, as commanded, in both runs.
     let p0 = probe(&robot.tool_pose(on[0].vec("Q")));
@@ -292,6 +309,23 @@ fn robin2_obstacle_avoidance_keeps_the_arm_off_the_inlet_pipes() {
             track = (track.0.min(z), track.1.max(z), track.2.min(phi), track.3.max(phi));
         }
     }
+    // Near the inlets: the probe's closest approach to an inlet pipe's surface (its distance
+    // from the inlet's axis minus the inlet's radius).
+    let near = on
+        .iter()
+        .map(|s| {
+            let p = robot.tool_pose(s.vec("Q")).fixed_view::<3, 1>(0, 3).into_owned();
+            inlets
+                .iter()
+                .map(|o| {
+                    let (u, r) = (o.dir.normalize(), p - o.c);
+                    (r - u * u.dot(&r)).norm() - o.radius
+                })
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(f64::INFINITY, f64::min);
+    eprintln!("robin2: the probe passes {near:.4} m from an inlet pipe's surface");
+    assert!(near > 0.0 && near < PROBE_NEAR_INLET, "the probe scans near an inlet: {near} m");
     // It crosses the weld and passes both inlets' angles.
     let inlet_phi: Vec<f64> = inlets.iter().map(|o| o.dir.y.atan2(o.dir.x)).collect();
     assert!(track.0 < WELD_Z && track.1 > WELD_Z, "across the weld: z {:.3}..{:.3}", track.0, track.1);

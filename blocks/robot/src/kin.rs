@@ -88,9 +88,27 @@ impl<const N: usize> Kin<N> {
     pub fn fk(&self, q: &SVector<f64, N>) -> Frame {
         let mut f = self.base;
         for i in 0..N {
-            f = f.mul(&self.link(i, q[i]));
+            f = self.mul_link(&f, i, q[i]);
         }
         f.mul(&self.end_eff)
+    }
+
+    /// `f · T_i^{i-1}(qi)` without forming the link's frame: with `c0, c1, c2` the columns of
+    /// `f.r`, `R Rz(theta) Rx(alpha)` has the columns `u = ct c0 + st c1`,
+    /// `ca v + sa c2` and `ca c2 - sa v` (`v = ct c1 - st c0`), and the origin moves by
+    /// `a u + d c2` (24 + 6 multiplications instead of 27 + 9 and the link's own 9).
+    #[inline]
+    fn mul_link(&self, f: &Frame, i: usize, qi: f64) -> Frame {
+        let (th, d) = if self.prismatic[i] { (self.theta[i], self.d[i] + qi) } else { (self.theta[i] + qi, self.d[i]) };
+        let (st, ct) = th.sin_cos();
+        let (ca, sa) = (self.cos_alpha[i], self.sin_alpha[i]);
+        let (c0, c1, c2) = (f.r.column(0), f.r.column(1), f.r.column(2));
+        let u = c0 * ct + c1 * st;
+        let v = c1 * ct - c0 * st;
+        let p = f.p + u * self.a[i] + c2 * d;
+        let y = v * ca + c2 * sa;
+        let z = c2 * ca - v * sa;
+        Frame { r: Matrix3::from_columns(&[u, y, z]), p }
     }
 
     /// `T_e^b` and `J_e^b` in one pass.
@@ -101,7 +119,7 @@ impl<const N: usize> Kin<N> {
         for i in 0..N {
             z[i] = f.r.column(2).into_owned();
             o[i] = f.p;
-            f = f.mul(&self.link(i, q[i]));
+            f = self.mul_link(&f, i, q[i]);
         }
         let t_eb = f.mul(&self.end_eff);
         for i in 0..N {
@@ -126,7 +144,7 @@ impl<const N: usize> Kin<N> {
             *o = f;
         }
         for i in 0..N {
-            f = f.mul(&self.link(i, q[i]));
+            f = self.mul_link(&f, i, q[i]);
             if let Some(o) = out.get_mut(i + 1) {
                 *o = f;
             }

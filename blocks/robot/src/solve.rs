@@ -51,9 +51,29 @@ pub struct Factor {
 }
 
 impl Factor {
+    /// A factor of nothing (a placeholder to be overwritten).
+    pub fn empty() -> Factor {
+        Factor {
+            l: [[0.0; 6]; 6],
+            d: [0.0; 6],
+            m: 0,
+            chol: false,
+            manipulability: 0.0,
+            rank_deficiency: 0,
+            zero_rows: 0,
+        }
+    }
+
     /// Factors `A = J J^T + damping2 · I` over the first `m` rows of `j` (rows `m..6` of `j`
     /// must be zero; `A` is padded with the identity there).
     pub fn new<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize, damping2: f64) -> Factor {
+        let mut f = Factor::empty();
+        f.refactor(j, m, damping2);
+        f
+    }
+
+    /// [`Factor::new`] in place (no 350-byte copy on the hot path).
+    pub fn refactor<const N: usize>(&mut self, j: &SMatrix<f64, 6, N>, m: usize, damping2: f64) {
         let m = m.min(6);
         // The full 6x6 sum of rank-1 updates `col col^T` (rows of equal length vectorise; only
         // the lower triangle is read below).
@@ -88,21 +108,19 @@ impl Factor {
             }
         }
         let scale = scale + damping2;
-        let mut f = Factor {
-            l: [[0.0; 6]; 6],
-            d: [0.0; 6],
-            m,
-            chol: false,
-            manipulability: 0.0,
-            rank_deficiency: 0,
-            zero_rows,
-        };
+        let f = self;
+        f.m = m;
+        f.chol = false;
+        f.manipulability = 0.0;
+        f.rank_deficiency = 0;
+        f.zero_rows = zero_rows;
         if f.cholesky(&a, CHOL_TOL * scale) {
             if zero_rows != 0 {
                 f.manipulability = 0.0;
             }
-            return f;
+            return;
         }
+        f.d = [0.0; 6];
         // Ill-conditioned or rank-deficient: eigen-decomposition of the padded matrix.
         let full = Matrix6::<f64>::from_fn(|r, c| if r >= c { a[r][c] } else { a[c][r] });
         let eig = full.symmetric_eigen();
@@ -121,7 +139,6 @@ impl Factor {
             }
         }
         f.manipulability = if zero_rows != 0 { 0.0 } else { det.sqrt() };
-        f
     }
 
     /// Is controlled row `i` a structural zero row?

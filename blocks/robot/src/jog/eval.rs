@@ -16,56 +16,52 @@ impl<const N: usize> JogCore<N> {
         self.params.ctrl_dofs.min(6)
     }
 
-    /// The jog-frame Jacobian's controlled rows, compacted to rows `0..m`.
-    pub(super) fn controlled(&self, j: &SMatrix<f64, 6, N>, r: &Matrix3<f64>, p: &Matrix6<f64>) -> SMatrix<f64, 6, N> {
-        let full = match self.params.mode {
-            JogMode::World => *j,
+    /// Turns `J_e^b` (in `j`) into the jog-frame Jacobian's controlled rows, compacted to rows
+    /// `0..m` (the rest zero), in place.
+    pub(super) fn to_controlled(&self, j: &mut SMatrix<f64, 6, N>, r: &Matrix3<f64>, p: &Matrix6<f64>) {
+        match self.params.mode {
+            JogMode::World => {}
             JogMode::Tool | JogMode::WorldTool => {
-                let mut out = *j;
                 let rt = r.transpose();
                 if self.params.mode == JogMode::Tool {
-                    out.fixed_rows_mut::<3>(0).copy_from(&(rt * j.fixed_rows::<3>(0)));
+                    let v = rt * j.fixed_rows::<3>(0);
+                    j.fixed_rows_mut::<3>(0).copy_from(&v);
                 }
-                out.fixed_rows_mut::<3>(3).copy_from(&(rt * j.fixed_rows::<3>(3)));
-                out
+                let w = rt * j.fixed_rows::<3>(3);
+                j.fixed_rows_mut::<3>(3).copy_from(&w);
             }
-            JogMode::User => p * j,
-        };
+            JogMode::User => *j = p * *j,
+        }
         let m = self.m();
         let rows = &self.params.ctrl_rows;
-        if m == 6 || (0..m).all(|k| rows[k] == k) {
-            let mut jc = full;
-            for i in m..6 {
-                jc.row_mut(i).fill(0.0);
+        if m < 6 && (0..m).any(|k| rows[k] != k) {
+            // Ascending rows: row k comes from row rows[k] >= k, never overwritten before.
+            for k in 0..m {
+                let src = j.row(rows[k]).into_owned();
+                j.row_mut(k).copy_from(&src);
             }
-            return jc;
         }
-        let mut jc = SMatrix::<f64, 6, N>::zeros();
-        for k in 0..m {
-            jc.row_mut(k).copy_from(&full.row(rows[k]));
+        for i in m..6 {
+            j.row_mut(i).fill(0.0);
         }
-        jc
     }
 
-    /// `T_e^b`, the controlled Jacobian, its factorisation and the guard's row scaling at `q`.
-    ///
-    /// With `prev`, the controlled Jacobian of the previous sample, the one factored is
-    /// extrapolated to the middle of this sample, `J_mid = 1.5 J_k - 0.5 J_k-1` (the robot moved
-    /// by `dQ_k-1 Ts` in between, about as far as it will move now): a joint velocity solved on
-    /// `J_mid` moves the tool along `dX` over the whole sample (the chord from `Q_k` to
-    /// `Q_k+1`), not only at its start, to second order in `Ts`. `Eval::jc_now` keeps `J_k`.
-    pub(super) fn eval(&self, q: &SVector<f64, N>, p: &Matrix6<f64>, prev: Option<&SMatrix<f64, 6, N>>) -> Eval<N> {
-        let mut j = SMatrix::<f64, 6, N>::zeros();
-        let t_eb = self.kin.fk_jac(q, &mut j);
+    /// `T_e^b` and the controlled Jacobian at `q`, written into `e`; returns the `P` used.
+    pub(super) fn kin_into(&self, q: &SVector<f64, N>, p: &Matrix6<f64>, e: &mut Eval<N>) -> Matrix6<f64> {
+        let t_eb = self.kin.fk_jac(q, &mut e.jc);
+        let pm = if self.params.mode == JogMode::User { self.params.user_frame.p(&t_eb, p) } else { *p };
+        self.to_controlled(&mut e.jc, &t_eb.r, &pm);
+        e.t_eb = t_eb;
+        pm
+    }
+
+    /// The factorisation of `e.jc` and the guard's row scaling (`pm`: the `P` used).
+    pub(super) fn factor_into(&self, e: &mut Eval<N>, pm: &Matrix6<f64>) {
         let user = self.params.mode == JogMode::User;
-        let pm = if user { self.params.user_frame.p(&t_eb, p) } else { *p };
-        let jc_now = self.controlled(&j, &t_eb.r, &pm);
-        let jc = match prev {
-            Some(jp) => jc_now * 1.5 - jp * 0.5,
-            None => jc_now,
-        };
+        let jc = &e.jc;
         let m = self.m();
-        let f = Factor::new(&jc, m, 0.0);
+        e.f.refactor(jc, m, 0.0);
+        let f = &e.f;
         let l = self.char_length;
         let mut rinv = [0.0; 6];
         for k in 0..m {
@@ -86,7 +82,15 @@ impl<const N: usize> JogCore<N> {
                 1.0
             };
         }
-        Eval { t_eb, jc, jc_now, f, rinv }
+        e.rinv = rinv;
+    }
+
+    /// The kinematics and factorisation at `q`, into a new `Eval` (probes, `min_norm`).
+    pub(super) fn eval(&self, q: &SVector<f64, N>, p: &Matrix6<f64>) -> Eval<N> {
+        let mut e = Eval::zeroed();
+        let pm = self.kin_into(q, p, &mut e);
+        self.factor_into(&mut e, &pm);
+        e
     }
 
     /// The guard's measure at `e` from the estimator `est`: one inverse-iteration step when it
@@ -143,7 +147,7 @@ impl<const N: usize> JogCore<N> {
     ) -> Probe {
         let at = |t: f64| {
             let qt = if t == 0.0 { *q } else { self.integrate(q, dir, t) };
-            let e = self.eval(&qt, p, None);
+            let e = self.eval(&qt, p);
             match self.cfg.kind {
                 GuardKind::Sigma => {
                     let mut est = self.est;
@@ -164,7 +168,7 @@ impl<const N: usize> JogCore<N> {
             d[i] = dx.get(i).copied().unwrap_or(0.0);
         }
         let pm = if p.len() == 36 { Matrix6::from_column_slice(p) } else { Matrix6::identity() };
-        let e = self.eval(q, &pm, None);
+        let e = self.eval(q, &pm);
         (solve::particular(&e.jc, &e.f, &d), e.t_eb)
     }
 }

@@ -95,14 +95,19 @@ pub struct JogCore<const N: usize> {
 /// The kinematics at one configuration.
 struct Eval<const N: usize> {
     t_eb: Frame,
-    /// Controlled rows, compacted to rows `0..m` (the rest zero), at the middle of the sample.
+    /// Controlled rows, compacted to rows `0..m` (the rest zero); at the middle of the sample
+    /// when extrapolated.
     jc: SMatrix<f64, 6, N>,
-    /// The same at `Q_k` itself.
-    jc_now: SMatrix<f64, 6, N>,
     /// `A = J J^T`, undamped.
     f: Factor,
     /// `D^-1` of the guard's row scaling per compact row (0: not counted).
     rinv: [f64; 6],
+}
+
+impl<const N: usize> Eval<N> {
+    fn zeroed() -> Self {
+        Eval { t_eb: Frame::identity(), jc: SMatrix::zeros(), f: Factor::empty(), rinv: [0.0; 6] }
+    }
 }
 
 impl<const N: usize> JogCore<N> {
@@ -304,9 +309,25 @@ impl<const N: usize> JogCore<N> {
             return self.finish_fk(Status::Disabled);
         }
         // The kinematics (also while braking, so that every output belongs to this Q).
-        let e = self.eval(&q, &p, if self.jc_prev_valid { Some(&self.jc_prev) } else { None });
-        self.jc_prev = e.jc_now;
+        // The controlled Jacobian factored is extrapolated to the middle of the sample, `J_mid =
+        // 1.5 J_k - 0.5 J_k-1` (the robot moved by `dQ_k-1 Ts` in between, about as far as it
+        // will move now): a joint velocity solved on `J_mid` moves the tool along `dX` over the
+        // whole sample (the chord from `Q_k` to `Q_k+1`), not only at its start, to second
+        // order in `Ts`.
+        let mut e = Eval::zeroed();
+        let pm = self.kin_into(&q, &p, &mut e);
+        let (a, b) = (e.jc.as_mut_slice(), self.jc_prev.as_mut_slice());
+        if self.jc_prev_valid {
+            for (now, before) in a.iter_mut().zip(b.iter_mut()) {
+                let j = *now;
+                *now = 1.5 * j - 0.5 * *before;
+                *before = j;
+            }
+        } else {
+            b.copy_from_slice(a);
+        }
         self.jc_prev_valid = true;
+        self.factor_into(&mut e, &pm);
         let dls = self.params.dls_lambda > 0.0 && self.params.dls_sigma > 0.0;
         let quick = guard::OUTSIDE * self.cfg.slow.max(if dls { self.params.dls_sigma } else { 0.0 });
         let mut est = self.est;

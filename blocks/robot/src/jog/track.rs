@@ -3,7 +3,7 @@
 
 use super::guard::{self, GuardKind, Verdict};
 use super::motion::{self, Bound, JointBox, Limits, interval};
-use super::{Eval, JL_PLAN, JogCore, PATH_ACCEL, PROBE_STEP, Status, factor_of};
+use super::{Eval, JL_PLAN, JogCore, PATH_ACCEL, PROBE_STEP, Status};
 use crate::solve;
 use nalgebra::{Matrix6, SVector, Vector6};
 
@@ -73,17 +73,10 @@ impl<const N: usize> JogCore<N> {
         ts: f64,
     ) -> (SVector<f64, N>, Decided) {
         let command = dxc.iter().any(|v| *v != 0.0);
-        // Eq. (11)'s velocity factor and the fastest rate the common factor can fall.
-        let (c_v, _) = factor_of(d, &self.dqmax);
-        let mut gamma = f64::INFINITY;
-        let mut dmax = 0.0f64;
-        for i in 0..N {
-            let a = d[i].abs();
-            dmax = dmax.max(a);
-            if a * gamma > self.ddqmax[i] {
-                gamma = self.ddqmax[i] / a;
-            }
-        }
+        // Eq. (11)'s velocity factor (the step's output) and the fastest rate the common factor
+        // can fall.
+        let c_v = self.out.factor_singularity;
+        let (gamma, dmax) = rate_of(d, &self.ddqmax);
 
         // The singularity guard.
         let mut c_target = 1.0;
@@ -111,8 +104,8 @@ impl<const N: usize> JogCore<N> {
         // The path acceleration `D`: how `d` changed per second at factor 1 over the last
         // sample, while the command stayed the same (else unknown: 0).
         let same = command && self.d_prev_valid && self.c_prev > 1e-3 && *dxc == self.dxc_prev;
-        let dd = if same { Some((d - self.d_prev) / (self.c_prev * ts)) } else { None };
-        let jl_target = if command { self.limit_braking(q, d, dd.as_ref(), ts) } else { (1.0, 0) };
+        let dd = if same { Some((d - self.d_prev) * (1.0 / (self.c_prev * ts))) } else { None };
+        let jl_target = if command { self.limit_braking(q, d, gamma, dd.as_ref(), ts) } else { (1.0, 0) };
 
         let redundant = self.params.optimize && self.m() < N;
         let mut margin =
@@ -219,8 +212,9 @@ impl<const N: usize> JogCore<N> {
         // Status.
         let mut joint = 0;
         let mut status = Status::Ok;
+        let near_limit = c == 0.0 || jl_target.1 != 0 || matches!(iv.hi_by, Some((_, Bound::Limit)));
         for i in 0..N {
-            let at_limit = self.params.check_joints_limit && command;
+            let at_limit = self.params.check_joints_limit && command && near_limit;
             let blocked_up = at_limit && d[i] > 0.0 && q[i] >= self.qmax[i];
             let blocked_down = at_limit && d[i] < 0.0 && q[i] <= self.qmin[i];
             if blocked_up || blocked_down {
@@ -292,19 +286,13 @@ impl<const N: usize> JogCore<N> {
         &self,
         q: &SVector<f64, N>,
         d: &SVector<f64, N>,
+        gamma: f64,
         dd: Option<&SVector<f64, N>>,
         ts: f64,
     ) -> (f64, usize) {
         let mut out = (1.0, 0usize);
         if !self.params.check_joints_limit {
             return out;
-        }
-        let mut gamma = f64::INFINITY;
-        for i in 0..N {
-            let a = d[i].abs();
-            if a * gamma > self.ddqmax[i] {
-                gamma = self.ddqmax[i] / a;
-            }
         }
         if !gamma.is_finite() {
             return out;
@@ -360,6 +348,20 @@ impl<const N: usize> JogCore<N> {
             }
         }
     }
+}
+
+/// `gamma = min_i ddqmax_i / |d_i|` (the fastest rate, 1/s, at which a common factor on `d` can
+/// change) and `max_i |d_i|`.
+fn rate_of<const N: usize>(d: &SVector<f64, N>, ddqmax: &SVector<f64, N>) -> (f64, f64) {
+    let (mut gamma, mut dmax) = (f64::INFINITY, 0.0f64);
+    for i in 0..N {
+        let a = d[i].abs();
+        dmax = dmax.max(a);
+        if a * gamma > ddqmax[i] {
+            gamma = ddqmax[i] / a;
+        }
+    }
+    (gamma, dmax)
 }
 
 /// The smallest `s > 0` with `a s + b s^2 = room` (`room >= 0`: the path length to a limit

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # rexy's JOG step beside Orocos KDL's FK + Jacobian + ChainIkSolverVel_pinv_nso, on the same
 # robot (default: the KUKA LBR iiwa 7 in tests/kdl/robots/iiwa7), on this machine, one after
-# the other. Prints both figures and the ratio rexy / KDL (the acceptance asks <= 0.2).
+# the other. Prints both figures and the ratio rexy / KDL (issue 8 asks <= 0.10).
 #
 #   tools/kdl/bench.sh                 # 100000 steps, best of 3 runs of each
 #   STEPS=20000 REPEAT=1 tools/kdl/bench.sh
@@ -75,7 +75,7 @@ python3 - "$rexy_ns" "$kdl_ns" <<'EOF'
 import sys
 rexy, kdl = float(sys.argv[1]), float(sys.argv[2])
 ratio = rexy / kdl
-verdict = "meets" if ratio <= 0.2 else "does NOT meet"
+verdict = "meets" if ratio <= 0.10 else "does NOT meet"
 print(f"ratio rexy/KDL: {ratio:.3f} (KDL is {kdl / rexy:.1f}x rexy's time); "
-      f"{verdict} the <= 0.2 target")
+      f"{verdict} the <= 0.10 target")
 EOF

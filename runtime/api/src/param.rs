@@ -131,3 +131,66 @@ pub fn default_text(d: ParamDefault) -> String {
         d => ParamValue::from_default(d).map(|v| v.to_toml_text()).unwrap_or_default(),
     }
 }
+
+/// A real parameter's value (integers converted); NaN when absent or of another type. The
+/// accessors below are what `InitCtx` (rexy-runtime) and [`InitAccess`](crate::InitAccess)
+/// read parameters with.
+pub fn real(v: Option<&ParamValue>) -> f64 {
+    match v {
+        Some(ParamValue::Real(x)) => *x,
+        Some(ParamValue::Int(i)) => *i as f64,
+        _ => f64::NAN,
+    }
+}
+/// An integer parameter's value; 0 when absent.
+pub fn int(v: Option<&ParamValue>) -> i64 {
+    match v {
+        Some(ParamValue::Int(i)) => *i,
+        _ => 0,
+    }
+}
+/// A Boolean parameter's value; false when absent.
+pub fn boolean(v: Option<&ParamValue>) -> bool {
+    matches!(v, Some(ParamValue::Bool(true)))
+}
+/// A string (choice, file) parameter's value; empty when absent.
+pub fn string(v: Option<&ParamValue>) -> &str {
+    match v {
+        Some(ParamValue::Str(s)) => s,
+        _ => "",
+    }
+}
+/// A list parameter's values; empty when absent.
+pub fn real_vec(v: Option<&ParamValue>) -> &[f64] {
+    match v {
+        Some(ParamValue::RealVec(v)) => v,
+        _ => &[],
+    }
+}
+/// A matrix parameter's rows; empty when absent.
+pub fn real_matrix(v: Option<&ParamValue>) -> &[Vec<f64>] {
+    match v {
+        Some(ParamValue::RealMatrix(m)) => m,
+        _ => &[],
+    }
+}
+
+macro_rules! from_value {
+    ($($t:ty => $v:ident $(($conv:expr))?;)*) => {$(
+        impl From<$t> for ParamValue {
+            fn from(x: $t) -> Self {
+                ParamValue::$v($($conv)?(x))
+            }
+        }
+    )*};
+}
+from_value! {
+    bool => Bool;
+    i64 => Int;
+    f64 => Real;
+    String => Str;
+    &str => Str(str::to_string);
+    Vec<f64> => RealVec;
+    &[f64] => RealVec(<[f64]>::to_vec);
+    Vec<Vec<f64>> => RealMatrix;
+}

@@ -1,6 +1,7 @@
 //! [`SignalType`]: the type of a port with its size, fixed when the diagram loads. The values
 //! themselves (`Value`, holding nalgebra vectors and matrices) live in `rexy-runtime`.
 
+use crate::spec::Kind;
 use std::fmt;
 
 /// The type of a port, with its size for vectors and matrices.
@@ -23,6 +24,14 @@ impl SignalType {
             SignalType::Vector(n) => n,
             SignalType::Matrix(r, c) => r * c,
         }
+    }
+}
+
+impl SignalType {
+    /// True when a port declared as `kind` may carry this type: its own kind, or a real on a
+    /// vector port (a vector port sized as one element, as LPBRK's with `n = 0`).
+    pub fn fits(self, kind: Kind) -> bool {
+        Kind::of(self) == kind || (self == SignalType::Real && kind == Kind::Vector)
     }
 }
 

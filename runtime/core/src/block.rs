@@ -47,41 +47,17 @@
 //! output (REXYGEN's `iE` convention), not by panicking; the executive contains a panic (the
 //! block is stopped and the fault reported), but a panic is a bug.
 
-use crate::error::Location;
 use crate::param::ParamValue;
 use crate::signal::{SignalType, Value};
+use rexy_api::param;
 use rexy_api::port::{Any, Bool, Int, Matrix, PortType, Real, Vector};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+pub use rexy_api::context::{InitError, LoadedFile, StepCtx};
 pub use rexy_api::param::default_text;
 pub use rexy_api::port::{In, Out};
 pub use rexy_api::spec::{BlockSpec, Kind, PortDefault, PortSpec};
-
-/// Timing of the current tick, passed to every `step`.
-#[derive(Debug, Clone, Copy)]
-pub struct StepCtx {
-    /// Index of the tick on the task's grid (0 for the first release).
-    pub tick: u64,
-    /// Nominal time of the tick in nanoseconds since the start of the run.
-    pub t_ns: u64,
-    /// The task's period in seconds (the block's sampling period `Ts`).
-    pub period_s: f64,
-}
-
-/// A block type's construction failed.
-#[derive(Debug, Clone, thiserror::Error)]
-pub enum InitError {
-    /// A parameter's value is unacceptable (the loader points at it in the diagram).
-    #[error("parameter `{name}`: {msg}")]
-    Param { name: String, msg: String },
-    /// A file the block loads is missing or malformed. `line` 0 means the whole file.
-    #[error("{}: {msg}", Location::new(path, *line, *col))]
-    File { path: PathBuf, line: usize, col: usize, msg: String },
-    /// Anything else (the loader points at the block).
-    #[error("{0}")]
-    Other(String),
-}
 
 impl From<crate::error::FileError> for InitError {
     fn from(e: crate::error::FileError) -> Self {
@@ -89,26 +65,16 @@ impl From<crate::error::FileError> for InitError {
     }
 }
 
-impl InitError {
-    pub fn param(name: &str, msg: impl Into<String>) -> Self {
-        InitError::Param { name: name.to_string(), msg: msg.into() }
-    }
-}
-
-/// A file read by a block at init. Its contents go into the log so a run can be replayed
-/// without the original files.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LoadedFile {
-    /// The path as written in the diagram (relative to the diagram's folder).
-    pub name: String,
-    /// The resolved path.
-    pub path: PathBuf,
-    pub contents: Vec<u8>,
-}
-
 /// Where block files come from: the file system, or the attachments of a log being replayed.
 pub trait FileSource {
     fn read(&self, name: &str, resolved: &Path) -> std::io::Result<Vec<u8>>;
+
+    /// The library to load for plugin `name` of a diagram's `[executive] plugins`, `resolved`
+    /// against the diagram's folder: that path by default; a log being replayed names the
+    /// library the original run loaded.
+    fn plugin_path(&self, _name: &str, resolved: &Path) -> PathBuf {
+        resolved.to_path_buf()
+    }
 }
 
 /// Reads files from disk.
@@ -168,40 +134,28 @@ impl<'a> InitCtx<'a> {
     pub fn param(&self, name: &str) -> Option<&ParamValue> {
         self.params.get(name)
     }
+    /// Every validated parameter (defaults filled in).
+    pub fn params(&self) -> &BTreeMap<String, ParamValue> {
+        self.params
+    }
     /// A real parameter (integers are accepted and converted); NaN if absent.
     pub fn real(&self, name: &str) -> f64 {
-        match self.params.get(name) {
-            Some(ParamValue::Real(x)) => *x,
-            Some(ParamValue::Int(i)) => *i as f64,
-            _ => f64::NAN,
-        }
+        param::real(self.params.get(name))
     }
     pub fn int(&self, name: &str) -> i64 {
-        match self.params.get(name) {
-            Some(ParamValue::Int(i)) => *i,
-            _ => 0,
-        }
+        param::int(self.params.get(name))
     }
     pub fn boolean(&self, name: &str) -> bool {
-        matches!(self.params.get(name), Some(ParamValue::Bool(true)))
+        param::boolean(self.params.get(name))
     }
     pub fn string(&self, name: &str) -> &str {
-        match self.params.get(name) {
-            Some(ParamValue::Str(s)) => s,
-            _ => "",
-        }
+        param::string(self.params.get(name))
     }
     pub fn real_vec(&self, name: &str) -> &[f64] {
-        match self.params.get(name) {
-            Some(ParamValue::RealVec(v)) => v,
-            _ => &[],
-        }
+        param::real_vec(self.params.get(name))
     }
     pub fn real_matrix(&self, name: &str) -> &[Vec<f64>] {
-        match self.params.get(name) {
-            Some(ParamValue::RealMatrix(m)) => m,
-            _ => &[],
-        }
+        param::real_matrix(self.params.get(name))
     }
 
     /// Reads the file named by a `File` parameter (relative to the diagram's folder) and
@@ -225,14 +179,23 @@ impl<'a> InitCtx<'a> {
 
     /// Sets the type (with its size) of a vector or matrix input.
     pub fn set_input_type<T: PortType>(&mut self, port: In<T>, ty: SignalType) {
-        if let Some(t) = self.input_types.get_mut(port.index()) {
-            *t = Some(ty);
-        }
+        self.set_port_type(false, port.index(), ty);
     }
     /// Sets the type (with its size) of a vector or matrix output.
     pub fn set_output_type<T: PortType>(&mut self, port: Out<T>, ty: SignalType) {
-        if let Some(t) = self.output_types.get_mut(port.index()) {
-            *t = Some(ty);
+        self.set_port_type(true, port.index(), ty);
+    }
+    /// Sets the type of input (`output` false) or output `index`. False, and nothing set, when
+    /// there is no such port. (Built-in blocks may give a port another type than its declared
+    /// kind, as LPBRK and the hand-offs do; plugins may not: see `SignalType::fits`.)
+    pub fn set_port_type(&mut self, output: bool, index: usize, ty: SignalType) -> bool {
+        let types = if output { &mut self.output_types } else { &mut self.input_types };
+        match types.get_mut(index) {
+            Some(t) => {
+                *t = Some(ty);
+                true
+            }
+            None => false,
         }
     }
 
@@ -277,6 +240,7 @@ pub struct Io<'a> {
     outputs: &'a mut [Value],
     after: &'a [Value],
     inputs: &'a [usize],
+    fault: std::cell::Cell<bool>,
 }
 
 pub(crate) static MISSING: Value = Value::Real(f64::NAN);
@@ -287,11 +251,23 @@ impl<'a> Io<'a> {
     pub fn new(signals: &'a mut [Value], start: usize, end: usize, inputs: &'a [usize]) -> Self {
         let (before, rest) = signals.split_at_mut(start);
         let (outputs, after) = rest.split_at_mut(end - start);
-        Io { before, outputs, after, inputs }
+        Io { before, outputs, after, inputs, fault: std::cell::Cell::new(false) }
+    }
+
+    /// Reports that the block has failed and must be stopped, as a panic would, but without
+    /// one: how a block loaded from a plugin reports the panic the plugin contained. The
+    /// executive stops the block after this call and reports [`Block::fault`].
+    pub fn report_fault(&self) {
+        self.fault.set(true);
+    }
+
+    /// True once [`Io::report_fault`] was called.
+    pub fn fault_reported(&self) -> bool {
+        self.fault.get()
     }
 
     /// The value of input `port` (by position in the spec).
-    fn input_value(&self, port: usize) -> &Value {
+    pub(crate) fn input_value(&self, port: usize) -> &Value {
         let Some(&g) = self.inputs.get(port) else { return &MISSING };
         let start = self.before.len();
         let end = start + self.outputs.len();
@@ -302,6 +278,11 @@ impl<'a> Io<'a> {
         } else {
             &MISSING
         }
+    }
+
+    /// Output `port`'s value, to write.
+    pub(crate) fn output_value(&mut self, port: usize) -> Option<&mut Value> {
+        self.outputs.get_mut(port)
     }
 
     /// An input's value: `f64`, `bool`, `i64`, `&[f64]` (vectors; matrices column-major) or
@@ -370,7 +351,7 @@ scalar_port!(Bool, bool, as_bool, Bool);
 scalar_port!(Int, i64, as_int, Int);
 
 /// A vector's, a matrix's (column-major) or a real's elements, to write in place.
-fn elements_mut(v: &mut Value) -> &mut [f64] {
+pub(crate) fn elements_mut(v: &mut Value) -> &mut [f64] {
     match v {
         Value::Vector(v) => v.as_mut_slice(),
         Value::Matrix(m) => m.as_mut_slice(),
@@ -457,4 +438,10 @@ pub trait Block: Send + 'static {
 
     /// Called once when the run ends, however it ends (duration reached, SIGINT, fault).
     fn exit(&mut self) {}
+
+    /// Why the block stopped, when it reported a fault through [`Io::report_fault`] (a
+    /// plugin's panic message). Called off the real-time path, once a fault is reported.
+    fn fault(&self) -> Option<String> {
+        None
+    }
 }

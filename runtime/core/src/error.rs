@@ -1,35 +1,10 @@
 //! Errors that point into a file: every invalid input is reported as `FILE:LINE:COL: what is
-//! wrong`, and [`Location`] is the one place that text is formatted (for the diagram's
+//! wrong`, and [`Location`] (rexy-api's) is the one place that text is formatted (for the diagram's
 //! [`LoadError`], the block files' [`FileError`] and `InitError::File`).
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 
-/// `FILE:LINE:COL`, `FILE:LINE` when the column is unknown (0), or `FILE` when the line is (0).
-#[derive(Debug, Clone, Copy)]
-pub struct Location<'a> {
-    pub path: &'a Path,
-    /// 1-based; 0 when the error concerns the whole file.
-    pub line: usize,
-    /// 1-based; 0 when only the line is known.
-    pub col: usize,
-}
-
-impl<'a> Location<'a> {
-    pub fn new(path: &'a Path, line: usize, col: usize) -> Self {
-        Location { path, line, col }
-    }
-}
-
-impl fmt::Display for Location<'_> {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match (self.line, self.col) {
-            (0, _) => write!(f, "{}", self.path.display()),
-            (l, 0) => write!(f, "{}:{l}", self.path.display()),
-            (l, c) => write!(f, "{}:{l}:{c}", self.path.display()),
-        }
-    }
-}
+pub use rexy_api::context::Location;
 
 /// An invalid diagram (or a file it loads). Displays as `FILE:LINE:COL: message`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -7,6 +7,9 @@
 //!   parameter declarations and port handles ([`ports!`]);
 //! - the **block files** ([`table`]): the CSV table reader with `file:line:col` positions;
 //! - the **registry** ([`registry`]) mapping a type name (`INTEG`, `JOG`, ...) to a constructor;
+//! - **plugins** ([`plugin`]): the host side of `rexy-api`'s plugin ABI (loading libraries with
+//!   `libloading`, calling their blocks without letting a panic unwind into the host), and
+//!   plugin blocks compiled in;
 //! - the **diagram** ([`diagram`]): the TOML format, its validation with `file:line:col`
 //!   errors, execution order inside a task, and the built [`diagram::Plan`];
 //! - the **executive** ([`exec`]): one real-time thread per task on an absolute-deadline grid,
@@ -29,6 +32,7 @@ pub mod error;
 pub mod exec;
 pub mod handoff;
 pub mod param;
+pub mod plugin;
 pub mod record;
 pub mod registry;
 pub mod scene;

@@ -11,6 +11,7 @@
 //! executive calls [`RunRecorder::finish`] on each recorder.
 
 use crate::block::{BlockSpec, LoadedFile};
+use crate::plugin::PluginInfo;
 use crate::scene::SceneFn;
 use crate::signal::{SignalType, Value};
 use crate::stats::RunStats;
@@ -50,6 +51,8 @@ pub struct RunLayout {
     pub tick_ns: u64,
     /// Every file a block loaded, in load order.
     pub files: Vec<LoadedFile>,
+    /// Every plugin library loaded, with its hash.
+    pub plugins: Vec<PluginInfo>,
     pub mode: RunMode,
     /// The wall-clock instant (ns since the Unix epoch) of nominal time 0. In simulated time
     /// the instant the run started: a recorder that must be deterministic ignores it.

@@ -1,21 +1,28 @@
-//! The block registry: type name → spec and constructor.
+//! The block registry: type name → spec and constructor, and the plugin libraries loaded.
 //!
-//! Built-in block crates and plugin crates register their blocks the same way, each with a
-//! `pub fn register(r: &mut Registry)` that calls [`Registry::add`] once per block type.
+//! Built-in block crates and compiled-in user crates register their blocks the same way, each
+//! with a `pub fn register(r: &mut Registry)` that calls [`Registry::add`] (a `Block`) or
+//! [`Registry::add_compiled`] (a `PluginBlock`) once per block type. Plugin libraries add theirs
+//! with [`Registry::load_plugin`]: their entries' constructors hold the library's block type
+//! (a constructor with state, hence [`BuildFn`] is a shared closure).
 
 use crate::block::{Block, BlockSpec, InitCtx, InitError};
+use crate::plugin::{Compiled, PluginError, PluginInfo, host, load};
 use crate::scene::SceneFn;
+use rexy_api::PluginBlock;
 use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
 
 /// Builds a boxed block from an init context.
-pub type BuildFn = fn(&mut InitCtx<'_>) -> Result<Box<dyn Block>, InitError>;
+pub type BuildFn = Arc<dyn Fn(&mut InitCtx<'_>) -> Result<Box<dyn Block>, InitError> + Send + Sync>;
 
 /// A registered block type.
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 pub struct Entry {
     pub spec: &'static BlockSpec,
     pub build: BuildFn,
-    /// The crate that registered it (`rexy-std`, a plugin's name).
+    /// Who registered it: a crate (`rexy-std`), or a plugin library's path.
     pub origin: &'static str,
     /// What the block adds to a log's 3-D scene, if anything.
     pub scene: Option<SceneFn>,
@@ -31,6 +38,7 @@ pub const RESERVED: &[&str] = &["Inport", "Outport"];
 #[derive(Default, Clone)]
 pub struct Registry {
     entries: BTreeMap<&'static str, Entry>,
+    plugins: Vec<PluginInfo>,
 }
 
 impl Registry {
@@ -45,8 +53,49 @@ impl Registry {
         if self.entries.contains_key(spec.name) || RESERVED.contains(&spec.name) {
             return Err(spec.name);
         }
-        self.entries.insert(spec.name, Entry { spec, build: build_boxed::<T>, origin, scene: None });
+        self.entries.insert(spec.name, Entry { spec, build: Arc::new(build_boxed::<T>), origin, scene: None });
         Ok(self)
+    }
+
+    /// Registers plugin block type `B` compiled in (called directly, not through the ABI), as
+    /// [`Registry::add`] does.
+    pub fn add_compiled<B: PluginBlock>(&mut self, origin: &'static str) -> Result<&mut Self, &'static str> {
+        self.add::<Compiled<B>>(origin)
+    }
+
+    /// Loads the plugin library at `path` and registers its block types (origin: the library's
+    /// path). `source` is how the user named it (for the log); `from_diagram` says whether a
+    /// diagram did. Loading the same library twice registers it once. Nothing is registered
+    /// when any of its types clashes with a registered one.
+    pub fn load_plugin(&mut self, path: &Path, source: &str, from_diagram: bool) -> Result<&PluginInfo, PluginError> {
+        let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        if let Some(i) = self.plugins.iter().position(|p| p.path == absolute) {
+            return Ok(&self.plugins[i]);
+        }
+        let loaded = load::load(path, source, from_diagram)?;
+        for t in &loaded.types {
+            let clash = self
+                .entries
+                .get(t.spec.name)
+                .map(|e| e.origin)
+                .or(RESERVED.contains(&t.spec.name).then_some("rexy-runtime"));
+            if let Some(by) = clash {
+                return Err(PluginError::Duplicate { path: loaded.info.path, name: t.spec.name.into(), by: by.into() });
+            }
+        }
+        let origin: &'static str = Box::leak(loaded.info.path.display().to_string().into_boxed_str());
+        for t in loaded.types {
+            let ty = t.ty;
+            let build: BuildFn = Arc::new(move |ctx: &mut InitCtx<'_>| host::build(ty, ctx));
+            self.entries.insert(t.spec.name, Entry { spec: t.spec, build, origin, scene: None });
+        }
+        self.plugins.push(loaded.info);
+        Ok(self.plugins.last().expect("just pushed"))
+    }
+
+    /// The plugin libraries loaded, in load order.
+    pub fn plugins(&self) -> &[PluginInfo] {
+        &self.plugins
     }
 
     /// Attaches a scene extension to a registered block type (false if no such type).

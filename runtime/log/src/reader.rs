@@ -6,7 +6,7 @@
 //! reading stopped.
 
 use crate::error::LogError;
-use crate::recorder::{META_DIAGRAM, META_RUN, META_STATS};
+use crate::recorder::{META_DIAGRAM, META_PLUGINS, META_RUN, META_STATS};
 use mcap::Summary;
 use mcap::parse_record;
 use mcap::read::{LinearReader as RecordReader, Options};
@@ -274,16 +274,57 @@ impl LogFile {
         self.scan().1
     }
 
-    /// A [`FileSource`] serving the recorded files by the name the diagram used.
-    pub fn recorded_files(&self) -> RecordedFiles {
-        RecordedFiles { files: self.files().into_iter().map(|f| (f.name, f.data)).collect() }
+    /// The plugin libraries the run loaded, in load order (empty when none).
+    pub fn plugins(&self) -> Vec<RecordedPlugin> {
+        let Some(m) = self.meta(META_PLUGINS) else { return Vec::new() };
+        let mut v: Vec<(usize, RecordedPlugin)> = m
+            .iter()
+            .filter_map(|(k, json)| {
+                let j: serde_json::Value = serde_json::from_str(json).ok()?;
+                let s = |key: &str| j.get(key).and_then(|x| x.as_str()).unwrap_or_default().to_string();
+                let p = RecordedPlugin {
+                    path: PathBuf::from(s("path")),
+                    source: s("source"),
+                    from_diagram: j.get("from_diagram").and_then(|x| x.as_bool()).unwrap_or(false),
+                    name: s("name"),
+                    sha256: s("sha256"),
+                };
+                Some((k.parse().ok()?, p))
+            })
+            .collect();
+        v.sort_by_key(|(i, _)| *i);
+        v.into_iter().map(|(_, p)| p).collect()
     }
+
+    /// A [`FileSource`] serving the recorded files by the name the diagram used, and the
+    /// diagram's plugins from the paths the run loaded them from.
+    pub fn recorded_files(&self) -> RecordedFiles {
+        RecordedFiles {
+            files: self.files().into_iter().map(|f| (f.name, f.data)).collect(),
+            plugins: self.plugins().into_iter().filter(|p| p.from_diagram).map(|p| (p.source, p.path)).collect(),
+        }
+    }
+}
+
+/// A plugin library as a log records it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedPlugin {
+    /// The library's absolute path when the run loaded it.
+    pub path: PathBuf,
+    /// How it was named: the `--plugin` argument or the diagram's `plugins` entry.
+    pub source: String,
+    pub from_diagram: bool,
+    pub name: String,
+    /// SHA-256 of the library when the run loaded it, in hex.
+    pub sha256: String,
 }
 
 /// The files recorded in a log, served to a diagram being reloaded for replay.
 #[derive(Debug, Clone, Default)]
 pub struct RecordedFiles {
     pub files: BTreeMap<String, Vec<u8>>,
+    /// The diagram's plugin entries and the libraries the run loaded for them.
+    pub plugins: BTreeMap<String, PathBuf>,
 }
 
 impl FileSource for RecordedFiles {
@@ -294,5 +335,9 @@ impl FileSource for RecordedFiles {
                 format!("`{name}` is not recorded in the log (a replayed diagram can only load the files the original run loaded)"),
             )
         })
+    }
+
+    fn plugin_path(&self, name: &str, resolved: &Path) -> PathBuf {
+        self.plugins.get(name).cloned().unwrap_or_else(|| resolved.to_path_buf())
     }
 }

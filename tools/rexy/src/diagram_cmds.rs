@@ -36,12 +36,18 @@ pub struct RunArgs {
     /// Print nothing but warnings and errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Load the block types of this plugin library (repeatable).
+    #[arg(long = "plugin", value_name = "PATH")]
+    pub plugins: Vec<PathBuf>,
 }
 
 #[derive(Args)]
 pub struct CheckArgs {
     /// The diagram (TOML).
     pub diagram: PathBuf,
+    /// Load the block types of this plugin library (repeatable).
+    #[arg(long = "plugin", value_name = "PATH")]
+    pub plugins: Vec<PathBuf>,
 }
 
 #[derive(Args)]
@@ -51,6 +57,9 @@ pub struct BlocksArgs {
     /// Print the whole block reference as Markdown (docs/blocks.md is made with this).
     #[arg(long)]
     pub markdown: bool,
+    /// Load the block types of this plugin library (repeatable).
+    #[arg(long = "plugin", value_name = "PATH")]
+    pub plugins: Vec<PathBuf>,
 }
 
 fn print_warnings(plan: &Plan) {
@@ -224,6 +233,20 @@ pub fn describe(plan: &Plan) -> String {
                 .filter_map(|(p, &slot)| owner(slot).map(|(bn, pn)| format!("{} <- {bn}.{pn}", p.name)))
                 .collect();
             let _ = writeln!(s, "  {:>3}. {:<w$}  {:<tw$}  {}", i + 1, b.name, b.spec.name, srcs.join(", "));
+        }
+    }
+    if !plan.plugins.is_empty() {
+        let _ = writeln!(s, "\nplugins loaded:");
+        for p in &plan.plugins {
+            let _ = writeln!(
+                s,
+                "  {} ({} {}, sha256 {}): {}",
+                p.path.display(),
+                p.name,
+                p.version,
+                p.sha256,
+                p.types.join(", ")
+            );
         }
     }
     if !plan.files.is_empty() {

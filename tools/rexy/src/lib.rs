@@ -2,8 +2,10 @@
 //!
 //! The command line of the rexy block-diagram runtime, as a library as well as the `rexy`
 //! binary. [`main_with`] gives any binary crate the whole command line (`run`, `check`,
-//! `blocks`, `replay` with `replay rerun`, `fk`, `ik`, `bench`) with its own block types
-//! compiled in beside the built-in ones; the `rexy` binary is `main_with(|_| {})`.
+//! `blocks`, `replay` with `replay rerun`, `fk`, `ik`, `bench`, `new-block`) with its own block
+//! types compiled in beside the built-in ones; the `rexy` binary is `main_with(|_| {})`. Block
+//! types can also be loaded at run time from plugin libraries (`--plugin`, a diagram's
+//! `plugins`; docs/writing-blocks.md).
 //!
 //! A user's `main.rs`, with one block type of their own (`y = k u²`):
 //!
@@ -56,8 +58,9 @@
 //!
 //! ## Inside
 //! Each subcommand lives in its own module: `run`, `check` and `blocks` in `diagram_cmds`,
-//! `fk`, `ik` and `bench` in `robot_cmds`, `replay` in `replay`. The registry of block types is
-//! assembled in one place, [`registry::assemble`]. `run` and `replay rerun` share one
+//! `fk`, `ik` and `bench` in `robot_cmds`, `replay` in `replay`, `new-block` (the plugin
+//! scaffold) in `new_block`. The registry of block types is assembled in one place,
+//! [`registry::assemble`], with the plugin libraries of `--plugin`. `run` and `replay rerun` share one
 //! load → record → run sequence, [`session`]. Every command returns `anyhow::Result`; an error
 //! wrapping [`Invalid`] exits 2 (bad input), any other exits 1.
 
@@ -83,6 +86,7 @@ macro_rules! out {
 }
 
 mod diagram_cmds;
+mod new_block;
 pub mod registry;
 mod replay;
 mod robot_cmds;
@@ -146,6 +150,8 @@ enum Cmd {
     Bench(robot_cmds::BenchCmd),
     /// Inspect, export, plot and re-run MCAP logs.
     Replay(replay::ReplayArgs),
+    /// Write a plugin crate with one block type NAME (y = gain * u) into DIR.
+    NewBlock(new_block::NewBlockArgs),
 }
 
 /// The whole `rexy` command line, with the block types `register` adds compiled in beside the
@@ -161,8 +167,13 @@ pub fn main_with(register: impl FnOnce(&mut Registry)) -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    let registry = registry::assemble(register);
-    let result = match cli.cmd {
+    let plugins = match &cli.cmd {
+        Cmd::Run(a) => a.plugins.as_slice(),
+        Cmd::Check(a) => a.plugins.as_slice(),
+        Cmd::Blocks(a) => a.plugins.as_slice(),
+        _ => &[],
+    };
+    let result = registry::assemble(register, plugins).and_then(|registry| match cli.cmd {
         Cmd::Run(a) => diagram_cmds::run(a, &registry),
         Cmd::Check(a) => diagram_cmds::check(a, &registry),
         Cmd::Blocks(a) => diagram_cmds::blocks(a, &registry),
@@ -170,7 +181,8 @@ pub fn main_with(register: impl FnOnce(&mut Registry)) -> ExitCode {
         Cmd::Ik(a) => robot_cmds::ik(a),
         Cmd::Bench(c) => robot_cmds::bench(c),
         Cmd::Replay(a) => replay::replay(a, &registry),
-    };
+        Cmd::NewBlock(a) => new_block::new_block(a, &registry),
+    });
     match result {
         Ok(code) => code,
         Err(e) => {

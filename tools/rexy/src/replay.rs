@@ -562,6 +562,9 @@ fn rerun(log: &LogFile, sets: &[String], out: Option<PathBuf>, registry: &Regist
         let _ = std::fs::remove_file(&path);
     }
     let report = r?;
+    for c in &report.plugin_changes {
+        eprintln!("note: {c}");
+    }
     match &report.difference {
         None => {
             outln!(

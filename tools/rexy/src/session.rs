@@ -2,7 +2,8 @@
 //! share. [`Session::run`] loads the diagram (a file with its files from disk, or the TOML a
 //! log stored, with `--set` changes, and the files recorded in it), opens the sinks (the MCAP
 //! log of `--log`), runs in simulated or real time, and finishes every sink. [`rerun`] is a
-//! session from a log into a new log, then the bit-for-bit comparison of the two.
+//! session from a log into a new log, then the bit-for-bit comparison of the two; it loads the
+//! plugin libraries the run loaded, from the same paths, and says which have changed since.
 //!
 //! Errors that are the user's (a diagram that does not load, a log path that cannot be
 //! written) are [`Invalid`](crate::Invalid) (exit 2), reported before anything runs.
@@ -72,7 +73,15 @@ pub fn load(source: Source<'_>, registry: &Registry) -> anyhow::Result<Plan> {
                 ReplayError::Invalid(m) => invalid(m),
                 ReplayError::Log(e) => invalid_err(e),
             })?;
-            load_str(&path, &text, registry, &log.recorded_files())
+            // The libraries the run had from `--plugin`, from where it loaded them (the
+            // diagram's own come back with the diagram, through the recorded files).
+            let mut registry = registry.clone();
+            for p in log.plugins().iter().filter(|p| !p.from_diagram) {
+                registry.load_plugin(&p.path, &p.source, false).map_err(|e| {
+                    invalid(format!("the plugin the run in {} loaded does not load: {e}", log.path.display()))
+                })?;
+            }
+            load_str(&path, &text, &registry, &log.recorded_files())
                 .map_err(|e| invalid(format!("the diagram stored in {} does not load: {e}", log.path.display())))
         }
     }
@@ -119,6 +128,38 @@ pub struct RerunReport {
     pub messages: u64,
     pub topics: usize,
     pub difference: Option<Difference>,
+    /// One line per plugin library that has changed since the run (it was re-run as it is now).
+    pub plugin_changes: Vec<String>,
+}
+
+/// The plugin libraries of `plan` whose hash differs from the one `log` recorded, one line each.
+pub fn plugin_changes(log: &LogFile, plan: &Plan) -> Vec<String> {
+    let mut out = Vec::new();
+    for then in log.plugins() {
+        if let Some(now) = plan.plugins.iter().find(|p| p.path == then.path)
+            && now.sha256 != then.sha256
+        {
+            out.push(format!(
+                "plugin {} has changed since the run (sha256 {} then, {} now): re-running with the library as it is now",
+                now.path.display(),
+                then.sha256,
+                now.sha256
+            ));
+        }
+    }
+    out
+}
+
+/// Keeps what the re-run's loaded plan says about its plugins.
+struct RerunView<'a> {
+    log: &'a LogFile,
+    changes: Vec<String>,
+}
+
+impl Observer for RerunView<'_> {
+    fn loaded(&mut self, plan: &Plan) {
+        self.changes = plugin_changes(self.log, plan);
+    }
 }
 
 /// Re-runs the diagram stored in `log` (with `sets` applied) in simulated time for the log's
@@ -137,10 +178,11 @@ pub fn rerun(log: &LogFile, registry: &Registry, sets: &[ParamSet], out: &Path) 
         log: Some(out.to_path_buf()),
         stop: None,
     };
+    let mut view = RerunView { log, changes: Vec::new() };
     session
-        .run(registry, &mut ())
+        .run(registry, &mut view)
         .map_err(|e| if e.is::<crate::Invalid>() { e } else { e.context("the re-run failed") })?;
     let new = LogFile::open(out).map_err(invalid_err)?;
     let (difference, messages, topics) = compare(log, &new, duration_ns).map_err(invalid_err)?;
-    Ok(RerunReport { duration_ns, messages, topics, difference })
+    Ok(RerunReport { duration_ns, messages, topics, difference, plugin_changes: view.changes })
 }

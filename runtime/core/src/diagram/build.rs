@@ -90,7 +90,22 @@ impl Loader<'_> {
             let span = e.span().unwrap_or(0..0);
             self.err(span, format!("invalid diagram: {}", e.message().trim()))
         })?;
+        let plugins = &file.executive.get_ref().plugins;
+        if plugins.is_empty() {
+            return self.load_parsed(file);
+        }
+        // The diagram's plugins, loaded into a registry of its own.
+        let mut registry = self.registry.clone();
+        let dir = self.path.parent().unwrap_or(Path::new("."));
+        for p in plugins {
+            let name = p.get_ref();
+            let path = self.files.plugin_path(name, &dir.join(name));
+            registry.load_plugin(&path, name, true).map_err(|e| self.err(p.span(), format!("plugin `{name}`: {e}")))?;
+        }
+        Loader { registry: &registry, ..*self }.load_parsed(file)
+    }
 
+    fn load_parsed(&self, file: DiagramFile) -> R<Plan> {
         let tick = &file.executive.get_ref().tick;
         let tick_s = *tick.get_ref();
         if !(tick_s.is_finite() && tick_s > 0.0) {
@@ -130,7 +145,15 @@ impl Loader<'_> {
         self.check_types(&tasks)?;
         let mut warnings = Vec::new();
         let plans = self.finish(tasks, tick_ns, &mut warnings)?;
-        Ok(Plan { path: self.path.to_path_buf(), text: self.text.to_string(), tick_ns, tasks: plans, files, warnings })
+        Ok(Plan {
+            path: self.path.to_path_buf(),
+            text: self.text.to_string(),
+            tick_ns,
+            tasks: plans,
+            files,
+            warnings,
+            plugins: self.registry.plugins().to_vec(),
+        })
     }
 
     fn task(&self, t: &Spanned<TaskSection>, tick_s: f64, tick_ns: u64, files: &mut Vec<LoadedFile>) -> R<PTask> {

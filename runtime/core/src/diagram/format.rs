@@ -5,6 +5,7 @@
 //! ```toml
 //! [executive]
 //! tick = 0.001                 # base tick, seconds
+//! plugins = ["libfoo.so"]      # plugin libraries, relative to this file (optional)
 //!
 //! [[task]]
 //! name = "fast"
@@ -42,6 +43,9 @@ pub struct ExecutiveSection {
     /// Free text shown by `rexy check`.
     #[serde(default)]
     pub description: Option<String>,
+    /// Plugin libraries to load, relative to the diagram's folder.
+    #[serde(default)]
+    pub plugins: Vec<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -2,6 +2,7 @@
 //! order ([`order`]), and the built [`Plan`] the executive runs.
 
 use crate::block::{Block, BlockSpec, LoadedFile};
+use crate::plugin::PluginInfo;
 use crate::record::{BlockLayout, TaskLayout};
 use crate::scene::SceneFn;
 use crate::signal::{SignalType, Value};
@@ -21,6 +22,8 @@ pub struct Plan {
     pub files: Vec<LoadedFile>,
     /// Non-fatal findings (an Outport nobody reads, ...).
     pub warnings: Vec<String>,
+    /// Every plugin library loaded (given with the registry, or named by the diagram).
+    pub plugins: Vec<PluginInfo>,
 }
 
 /// One task: its timing and its blocks in execution order over a pre-allocated signal table.

@@ -63,12 +63,13 @@ fn start(
     start_wall_ns: u64,
     recorders: &mut [Box<dyn RunRecorder>],
 ) -> Result<Started, ExecError> {
-    let Plan { path, text, tick_ns, tasks, files, warnings } = plan;
+    let Plan { path, text, tick_ns, tasks, files, warnings, plugins } = plan;
     let layout = RunLayout {
         diagram_path: path,
         diagram_toml: text,
         tick_ns,
         files,
+        plugins,
         mode,
         start_wall_ns,
         tasks: tasks.iter().map(|t| t.layout()).collect(),

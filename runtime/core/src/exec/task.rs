@@ -1,7 +1,9 @@
 //! One task's tick: step every block in execution order over the task's signal table, then
 //! run every block's `update`, then hand the signals to each recorder in turn. This is the real-time
 //! path: it allocates nothing and takes no lock. A panicking block is contained: it is stopped
-//! (its outputs keep their last values), the fault is counted and reported.
+//! (its outputs keep their last values), the fault is counted and reported. A block loaded from a
+//! plugin contains its own panic and reports it through `Io::report_fault`, which the task treats
+//! the same way.
 
 use crate::block::{Io, StepCtx};
 use crate::diagram::TaskPlan;
@@ -46,7 +48,7 @@ impl TaskRunner {
             }
             let mut io = Io::new(signals, b.outputs.start, b.outputs.end, &b.inputs);
             let block = &mut b.block;
-            if catch_unwind(AssertUnwindSafe(|| block.step(&ctx, &mut io))).is_err() {
+            if catch_unwind(AssertUnwindSafe(|| block.step(&ctx, &mut io))).is_err() || io.fault_reported() {
                 self.faulted[i] = true;
                 new_faults += 1;
             }
@@ -57,7 +59,7 @@ impl TaskRunner {
             }
             let io = Io::new(signals, b.outputs.start, b.outputs.end, &b.inputs);
             let block = &mut b.block;
-            if catch_unwind(AssertUnwindSafe(|| block.update(&ctx, &io))).is_err() {
+            if catch_unwind(AssertUnwindSafe(|| block.update(&ctx, &io))).is_err() || io.fault_reported() {
                 self.faulted[i] = true;
                 new_faults += 1;
             }
@@ -72,8 +74,9 @@ impl TaskRunner {
     fn report_faults(&mut self, t_ns: u64) {
         for (i, b) in self.plan.blocks.iter().enumerate() {
             if self.faulted[i] && !self.faults.iter().any(|f| f.contains(&format!("`{}.{}`", self.plan.name, b.name))) {
+                let why = b.block.fault().map(|m| format!(": {m}")).unwrap_or_default();
                 let msg = format!(
-                    "block `{}.{}` ({}) panicked at t = {:.6} s and was stopped; its outputs hold their last values",
+                    "block `{}.{}` ({}) panicked at t = {:.6} s and was stopped; its outputs hold their last values{why}",
                     self.plan.name,
                     b.name,
                     b.spec.name,

@@ -51,6 +51,10 @@ pub const META_DIAGRAM: &str = "rexy.diagram";
 pub const META_RUN: &str = "rexy.run";
 pub const META_FILES: &str = "rexy.files";
 pub const META_STATS: &str = "rexy.stats";
+/// The plugin libraries a run loaded (written only when it loaded any): one entry per library,
+/// keyed by its load order (`"0"`, `"1"`, ...), a JSON object with `path`, `source`,
+/// `from_diagram`, `name`, `version`, `api_version`, `sha256` and `types`.
+pub const META_PLUGINS: &str = "rexy.plugins";
 
 /// How a log is recorded (the clock and the start come from the run's layout).
 #[derive(Debug, Clone)]

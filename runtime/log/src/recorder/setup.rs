@@ -1,10 +1,10 @@
 //! The MCAP file before the first tick: opening it (header written), then, when the run's
 //! layout arrives, the records that make a log self-contained: `rexy.run` (mode, start, tick),
-//! `rexy.diagram` (path and TOML), every loaded file as an attachment and `rexy.files` naming
+//! `rexy.diagram` (path and TOML), `rexy.plugins` (the plugin libraries, when any), every loaded file as an attachment and `rexy.files` naming
 //! them. And the writer as a [`MessageSink`], through which the encoder announces the channels.
 
 use super::messages::{ChannelDef, MessageSink};
-use super::{META_DIAGRAM, META_FILES, META_RUN};
+use super::{META_DIAGRAM, META_FILES, META_PLUGINS, META_RUN};
 use crate::error::LogError;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, Compression, McapError, WriteOptions, Writer};
@@ -44,6 +44,27 @@ pub(super) fn write_run(w: &mut McapWriter, run: &RunLayout, start_ns: u64) -> R
     diagram.insert("path".to_string(), run.diagram_path.display().to_string());
     diagram.insert("toml".to_string(), run.diagram_toml.clone());
     w.write_metadata(&Metadata { name: META_DIAGRAM.into(), metadata: diagram })?;
+    if !run.plugins.is_empty() {
+        let plugins = run
+            .plugins
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let v = serde_json::json!({
+                    "path": p.path.display().to_string(),
+                    "source": p.source,
+                    "from_diagram": p.from_diagram,
+                    "name": p.name,
+                    "version": p.version,
+                    "api_version": p.api_version,
+                    "sha256": p.sha256,
+                    "types": p.types,
+                });
+                (i.to_string(), v.to_string())
+            })
+            .collect();
+        w.write_metadata(&Metadata { name: META_PLUGINS.into(), metadata: plugins })?;
+    }
     let mut files = BTreeMap::new();
     for f in &run.files {
         files.insert(f.name.clone(), f.path.display().to_string());

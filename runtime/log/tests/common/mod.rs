@@ -80,6 +80,7 @@ pub fn layout(tasks: &[(&str, u64, usize)], with_scene: bool, mode: RunMode) -> 
             path: PathBuf::from("/robots/robot/dh.csv"),
             contents: b"d,a,alpha\n0.3,0,1.5707963267948966\n".to_vec(),
         }],
+        plugins: Vec::new(),
         mode,
         start_wall_ns: 1_700_000_000_000_000_000,
         tasks,

@@ -1,0 +1,354 @@
+//! The plugin side of the ABI: what [`export_plugin!`](crate::export_plugin) expands to. It
+//! describes each [`PluginBlock`] type as a [`BlockType`] (its spec as C descriptors, and one
+//! `extern "C"` function per lifecycle call, generic over the block type), and gives the block
+//! the two views it is written against, [`FfiPorts`] and [`FfiInit`], over the host's function
+//! tables. Every function here that the host calls catches panics: none unwinds into the host.
+
+use super::*;
+use crate::access::{InitAccess, PortAccess};
+use crate::context::{InitError, LoadedFile, StepCtx};
+use crate::param::{ParamDefault, ParamKind, ParamSpec, ParamValue};
+use crate::plugin::PluginBlock;
+use crate::signal::SignalType;
+use crate::spec::{BlockSpec, PortDefault, PortSpec};
+use std::any::Any;
+use std::collections::BTreeMap;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::OnceLock;
+
+/// The descriptor of one plugin library, built on the first call of its entry point.
+pub struct Exported(OnceLock<usize>);
+
+impl Exported {
+    #[allow(clippy::new_without_default)]
+    pub const fn new() -> Self {
+        Exported(OnceLock::new())
+    }
+
+    /// The descriptor (null if building it panicked). `types`: one builder per block type.
+    pub fn get(&self, name: &'static str, version: &'static str, types: &[fn() -> BlockType]) -> *const PluginHeader {
+        let built = catch_unwind(AssertUnwindSafe(|| {
+            *self.0.get_or_init(|| {
+                let blocks: &'static [BlockType] = types.iter().map(|f| f()).collect::<Vec<_>>().leak();
+                let desc = Box::leak(Box::new(PluginDesc {
+                    header: PluginHeader { magic: MAGIC, abi_version: ABI_VERSION, reserved: 0 },
+                    name: Str::of(name),
+                    version: Str::of(version),
+                    api_version: Str::of(env!("CARGO_PKG_VERSION")),
+                    panic_unwind: cfg!(panic = "unwind"),
+                    blocks: blocks.as_ptr(),
+                    n_blocks: blocks.len(),
+                }));
+                desc as *const PluginDesc as usize
+            })
+        }));
+        built.map_or(std::ptr::null(), |p| p as *const PluginHeader)
+    }
+}
+
+fn leak<T: 'static>(v: Vec<T>) -> (*const T, usize) {
+    let s: &'static [T] = v.leak();
+    (s.as_ptr(), s.len())
+}
+
+fn port_desc(p: &PortSpec) -> PortDesc {
+    let (tag, b, i, x) = match p.default {
+        PortDefault::Required => (0, false, 0, 0.0),
+        PortDefault::Zero => (1, false, 0, 0.0),
+        PortDefault::Bool(b) => (2, b, 0, 0.0),
+        PortDefault::Int(i) => (3, false, i, 0.0),
+        PortDefault::Real(x) => (4, false, 0, x),
+    };
+    PortDesc {
+        name: Str::of(p.name),
+        kind: kind_code(p.kind),
+        unit: Str::of(p.unit),
+        doc: Str::of(p.doc),
+        default: PortDefaultDesc { tag, b, i, x },
+        feedthrough: p.feedthrough,
+        size: Str::of(p.size),
+    }
+}
+
+fn param_desc(p: &ParamSpec) -> ParamDesc {
+    let (tag, choices, n_choices) = match p.kind {
+        ParamKind::Bool => (0, std::ptr::null(), 0),
+        ParamKind::Int => (1, std::ptr::null(), 0),
+        ParamKind::Real => (2, std::ptr::null(), 0),
+        ParamKind::Str => (3, std::ptr::null(), 0),
+        ParamKind::File => (4, std::ptr::null(), 0),
+        ParamKind::RealVec => (5, std::ptr::null(), 0),
+        ParamKind::RealMatrix => (6, std::ptr::null(), 0),
+        ParamKind::Choice(c) => {
+            let (ptr, n) = leak(c.iter().map(|s| Str::of(s)).collect());
+            (7, ptr, n)
+        }
+    };
+    let mut d = ParamDefaultDesc { tag: 0, b: false, i: 0, x: 0.0, s: Str::EMPTY, v: std::ptr::null(), n: 0 };
+    match p.default {
+        ParamDefault::Required => {}
+        ParamDefault::Optional => d.tag = 1,
+        ParamDefault::Bool(b) => (d.tag, d.b) = (2, b),
+        ParamDefault::Int(i) => (d.tag, d.i) = (3, i),
+        ParamDefault::Real(x) => (d.tag, d.x) = (4, x),
+        ParamDefault::Str(s) => (d.tag, d.s) = (5, Str::of(s)),
+        ParamDefault::RealVec(v) => (d.tag, d.v, d.n) = (6, v.as_ptr(), v.len()),
+    }
+    ParamDesc {
+        name: Str::of(p.name),
+        kind: ParamKindDesc { tag, choices, n_choices },
+        default: d,
+        unit: Str::of(p.unit),
+        has_min: p.min.is_some(),
+        min: p.min.unwrap_or(0.0),
+        has_max: p.max.is_some(),
+        max: p.max.unwrap_or(0.0),
+        doc: Str::of(p.doc),
+    }
+}
+
+/// `spec` as C descriptors (allocated once, kept for the life of the process).
+pub fn spec_desc(spec: &'static BlockSpec) -> SpecDesc {
+    let (inputs, n_inputs) = leak(spec.inputs.iter().map(port_desc).collect());
+    let (outputs, n_outputs) = leak(spec.outputs.iter().map(port_desc).collect());
+    let (params, n_params) = leak(spec.params.iter().map(param_desc).collect());
+    SpecDesc {
+        name: Str::of(spec.name),
+        summary: Str::of(spec.summary),
+        doc: Str::of(spec.doc),
+        inputs,
+        n_inputs,
+        outputs,
+        n_outputs,
+        params,
+        n_params,
+    }
+}
+
+/// Block type `B` as the ABI describes it.
+pub fn block_type<B: PluginBlock>() -> BlockType {
+    BlockType {
+        spec: spec_desc(B::spec()),
+        init: init::<B>,
+        step: step::<B>,
+        update: update::<B>,
+        reset: reset::<B>,
+        exit: exit::<B>,
+        drop: drop_instance::<B>,
+        fault_message: fault_message::<B>,
+    }
+}
+
+/// A block and, once it has panicked, the panic's message.
+struct Instance<B> {
+    block: B,
+    fault: Option<String>,
+}
+
+/// The text of a panic payload.
+pub fn panic_message(p: &(dyn Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic without a message".to_string()
+    }
+}
+
+/// Runs `f` on the instance unless it has faulted; a panic stops it.
+///
+/// # Safety
+/// `inst` is an instance of `B` made by [`init`].
+unsafe fn guard<B: PluginBlock>(inst: *mut c_void, f: impl FnOnce(&mut B)) -> Status {
+    let inst = unsafe { &mut *(inst as *mut Instance<B>) };
+    if inst.fault.is_some() {
+        return STATUS_FAULT;
+    }
+    let block = &mut inst.block;
+    match catch_unwind(AssertUnwindSafe(|| f(block))) {
+        Ok(()) => STATUS_OK,
+        Err(p) => {
+            let msg = catch_unwind(AssertUnwindSafe(|| panic_message(&*p))).unwrap_or_default();
+            // Dropping the payload runs the plugin's code: keep it from unwinding too.
+            let _ = catch_unwind(AssertUnwindSafe(move || drop(p)));
+            inst.fault = Some(msg);
+            STATUS_FAULT
+        }
+    }
+}
+
+unsafe extern "C" fn init<B: PluginBlock>(host: *const InitHost) -> *mut c_void {
+    let host = unsafe { &*host };
+    let built = catch_unwind(AssertUnwindSafe(|| {
+        let mut ctx = FfiInit::new(host);
+        B::init(&mut ctx).map(|block| Box::into_raw(Box::new(Instance { block, fault: None })) as *mut c_void)
+    }));
+    let failure = match built {
+        Ok(Ok(inst)) => return inst,
+        Ok(Err(e)) => catch_unwind(AssertUnwindSafe(|| {
+            let path = error_path(&e);
+            unsafe { (host.fail)(host.ctx, &error_desc(&e, &path)) };
+        })),
+        Err(p) => catch_unwind(AssertUnwindSafe(|| {
+            let msg = panic_message(&*p);
+            let d = ErrorDesc { kind: 3, name: Str::EMPTY, path: Str::EMPTY, line: 0, col: 0, msg: Str::of(&msg) };
+            unsafe { (host.fail)(host.ctx, &d) };
+        })),
+    };
+    let _ = failure;
+    std::ptr::null_mut()
+}
+
+unsafe extern "C" fn step<B: PluginBlock>(inst: *mut c_void, ctx: *const StepCtx, io: *const PortsHost) -> Status {
+    let (ctx, host) = unsafe { (&*ctx, &*io) };
+    unsafe { guard::<B>(inst, |b| b.step(ctx, &mut FfiPorts { host })) }
+}
+
+unsafe extern "C" fn update<B: PluginBlock>(inst: *mut c_void, ctx: *const StepCtx, io: *const PortsHost) -> Status {
+    let (ctx, host) = unsafe { (&*ctx, &*io) };
+    unsafe { guard::<B>(inst, |b| b.update(ctx, &FfiPorts { host })) }
+}
+
+unsafe extern "C" fn reset<B: PluginBlock>(inst: *mut c_void) -> Status {
+    unsafe { guard::<B>(inst, |b| b.reset()) }
+}
+
+unsafe extern "C" fn exit<B: PluginBlock>(inst: *mut c_void) -> Status {
+    unsafe { guard::<B>(inst, |b| b.exit()) }
+}
+
+unsafe extern "C" fn drop_instance<B: PluginBlock>(inst: *mut c_void) {
+    if !inst.is_null() {
+        let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(inst as *mut Instance<B>) })));
+    }
+}
+
+unsafe extern "C" fn fault_message<B: PluginBlock>(inst: *const c_void) -> Str {
+    let inst = unsafe { &*(inst as *const Instance<B>) };
+    inst.fault.as_deref().map_or(Str::EMPTY, Str::of)
+}
+
+/// The block's ports during one call, over the host's [`PortsVTable`].
+pub struct FfiPorts<'a> {
+    host: &'a PortsHost,
+}
+
+impl FfiPorts<'_> {
+    fn vt(&self) -> &PortsVTable {
+        unsafe { &*self.host.vt }
+    }
+}
+
+impl PortAccess for FfiPorts<'_> {
+    fn input_real(&self, index: usize) -> f64 {
+        unsafe { (self.vt().input_real)(self.host.ctx, index) }
+    }
+    fn input_bool(&self, index: usize) -> bool {
+        unsafe { (self.vt().input_bool)(self.host.ctx, index) }
+    }
+    fn input_int(&self, index: usize) -> i64 {
+        unsafe { (self.vt().input_int)(self.host.ctx, index) }
+    }
+    fn input_slice(&self, index: usize) -> &[f64] {
+        let mut len = 0;
+        let p = unsafe { (self.vt().input_slice)(self.host.ctx, index, &mut len) };
+        if p.is_null() || len == 0 { &[] } else { unsafe { std::slice::from_raw_parts(p, len) } }
+    }
+    fn set_real(&mut self, index: usize, x: f64) {
+        unsafe { (self.vt().set_real)(self.host.ctx, index, x) }
+    }
+    fn set_bool(&mut self, index: usize, b: bool) {
+        unsafe { (self.vt().set_bool)(self.host.ctx, index, b) }
+    }
+    fn set_int(&mut self, index: usize, i: i64) {
+        unsafe { (self.vt().set_int)(self.host.ctx, index, i) }
+    }
+    fn output_slice(&mut self, index: usize) -> &mut [f64] {
+        let mut len = 0;
+        let p = unsafe { (self.vt().output_slice)(self.host.ctx, index, &mut len) };
+        if p.is_null() || len == 0 { &mut [] } else { unsafe { std::slice::from_raw_parts_mut(p, len) } }
+    }
+}
+
+/// What `init` sees, over the host's [`InitHost`]: the parameters are copied in at the start.
+pub struct FfiInit<'a> {
+    host: &'a InitHost,
+    name: String,
+    params: BTreeMap<String, ParamValue>,
+}
+
+impl<'a> FfiInit<'a> {
+    fn new(host: &'a InitHost) -> Self {
+        let text = |s: Str| String::from_utf8_lossy(unsafe { s.as_bytes() }).into_owned();
+        let entries: &[ParamEntry] = if host.params.is_null() || host.n_params == 0 {
+            &[]
+        } else {
+            unsafe { std::slice::from_raw_parts(host.params, host.n_params) }
+        };
+        let floats = |e: &ParamEntry, n: usize| -> Vec<f64> {
+            if e.data.is_null() || n == 0 {
+                Vec::new()
+            } else {
+                unsafe { std::slice::from_raw_parts(e.data, n) }.to_vec()
+            }
+        };
+        let params = entries
+            .iter()
+            .filter_map(|e| {
+                let v = match e.tag {
+                    0 => ParamValue::Bool(e.b),
+                    1 => ParamValue::Int(e.i),
+                    2 => ParamValue::Real(e.x),
+                    3 => ParamValue::Str(text(e.s)),
+                    4 => ParamValue::RealVec(floats(e, e.rows)),
+                    5 => {
+                        let flat = floats(e, e.rows * e.cols);
+                        ParamValue::RealMatrix(flat.chunks(e.cols.max(1)).map(<[f64]>::to_vec).collect())
+                    }
+                    _ => return None,
+                };
+                Some((text(e.name), v))
+            })
+            .collect();
+        FfiInit { host, name: text(host.block_name), params }
+    }
+}
+
+impl InitAccess for FfiInit<'_> {
+    fn block_name(&self) -> &str {
+        &self.name
+    }
+    fn period_s(&self) -> f64 {
+        self.host.period_s
+    }
+    fn param(&self, name: &str) -> Option<&ParamValue> {
+        self.params.get(name)
+    }
+    fn read_file(&mut self, param: &str) -> Result<Option<LoadedFile>, InitError> {
+        let mut out = FileResult {
+            status: 2,
+            name: Str::EMPTY,
+            path: Str::EMPTY,
+            data: Str::EMPTY,
+            error: ErrorDesc { kind: 2, name: Str::EMPTY, path: Str::EMPTY, line: 0, col: 0, msg: Str::EMPTY },
+        };
+        unsafe { (self.host.read_file)(self.host.ctx, Str::of(param), &mut out) };
+        let text = |s: Str| String::from_utf8_lossy(unsafe { s.as_bytes() }).into_owned();
+        match out.status {
+            0 => Ok(Some(LoadedFile {
+                name: text(out.name),
+                path: text(out.path).into(),
+                contents: unsafe { out.data.as_bytes() }.to_vec(),
+            })),
+            1 => Ok(None),
+            _ => Err(unsafe { error_of(&out.error) }),
+        }
+    }
+    fn set_input_type_at(&mut self, index: usize, ty: SignalType) {
+        unsafe { (self.host.set_type)(self.host.ctx, false, index, type_desc(ty)) };
+    }
+    fn set_output_type_at(&mut self, index: usize, ty: SignalType) {
+        unsafe { (self.host.set_type)(self.host.ctx, true, index, type_desc(ty)) };
+    }
+}

@@ -1,0 +1,82 @@
+//! The `NEW_BLOCK` block type, a rexy plugin: `y = gain * u`.
+//!
+//! `cargo build --release` builds `target/release/libnew_block.so`, which rexy loads with
+//! `--plugin PATH` or a diagram's `[executive] plugins = ["PATH"]`; `cargo test` runs the tests
+//! below through the plugin ABI with rexy-api's harness. See README.md.
+
+use rexy_api::param::{ParamDefault, ParamKind, ParamSpec};
+use rexy_api::{BlockSpec, InitAccess, InitError, PluginBlock, PortAccess, PortSpec, StepCtx, ports};
+
+ports! {
+    /// The block's inputs: their specs (`INPUTS`) and one handle per port.
+    pub inputs INPUTS {
+        U: Real = PortSpec::real("u", "input"),
+    }
+    /// The block's outputs.
+    pub outputs OUTPUTS {
+        Y: Real = PortSpec::real("y", "gain times the input"),
+    }
+}
+
+static SPEC: BlockSpec = BlockSpec {
+    name: "NEW_BLOCK",
+    summary: "y = gain * u (a plugin block made by `rexy new-block`).",
+    doc: "Multiplies its input `u` by the parameter `gain`.",
+    inputs: INPUTS,
+    outputs: OUTPUTS,
+    params: &[ParamSpec::new("gain", ParamKind::Real, ParamDefault::Real(1.0), "the gain")],
+};
+
+/// The block's state: its gain, read once at init.
+pub struct NewBlock {
+    gain: f64,
+}
+
+impl PluginBlock for NewBlock {
+    fn spec() -> &'static BlockSpec {
+        &SPEC
+    }
+
+    /// The parameters arrive validated against the spec, defaults filled in.
+    fn init(ctx: &mut impl InitAccess) -> Result<Self, InitError> {
+        Ok(NewBlock { gain: ctx.real("gain") })
+    }
+
+    /// Every tick, on the real-time thread: no allocation, no lock, no I/O, no panic.
+    fn step(&mut self, _ctx: &StepCtx, io: &mut impl PortAccess) {
+        let u = io.get(U);
+        io.set(Y, self.gain * u);
+    }
+}
+
+// The plugin's entry point: the block types this library provides.
+rexy_api::export_plugin!(NewBlock);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rexy_api::harness::Harness;
+
+    #[test]
+    fn y_is_gain_times_u() {
+        let mut h = Harness::<NewBlock>::builder().param("gain", 2.5).build().unwrap();
+        for u in [0.0, 1.0, -4.0, 1e-3] {
+            h.set_input(U, u);
+            h.step().unwrap();
+            assert_eq!(h.output(Y), 2.5 * u);
+        }
+    }
+
+    #[test]
+    fn gain_defaults_to_one() {
+        let mut h = Harness::<NewBlock>::builder().build().unwrap();
+        h.set_input(U, 3.0);
+        h.step().unwrap();
+        assert_eq!(h.output(Y), 3.0);
+    }
+
+    #[test]
+    fn a_gain_that_is_not_a_number_is_refused() {
+        assert!(Harness::<NewBlock>::builder().param("gain", "two").build().is_err());
+    }
+}

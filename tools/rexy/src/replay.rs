@@ -1,7 +1,7 @@
 //! `rexy replay`: reading MCAP logs written by `rexy run --log`.
 //!
 //! - `info LOG`: channels (topic, schema, message count, time range), the run's mode and
-//!   statistics, recorded files; says whether the file was finished.
+//!   statistics, recorded files and plugins; says whether the file was finished.
 //! - `print LOG TOPIC`: one topic as JSON lines `{"log_time": NS, "message": {...}}`.
 //! - `export LOG --out DIR`: one CSV file per topic, columns `log_time_ns` then the flattened
 //!   fields (`Q[0]`, `T_eb[0][3]`).
@@ -129,6 +129,7 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
     let (mode, start) = log.run_mode().unwrap_or_else(|| ("unknown".into(), 0));
     let stats = log.stats();
     let files = log.files();
+    let plugins = log.plugins();
     let diagram = log.diagram().ok().map(|(p, _)| p.display().to_string());
     if as_json {
         let v = serde_json::json!({
@@ -143,6 +144,7 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
                 "first_ns": c.first_ns, "last_ns": c.last_ns,
             })).collect::<Vec<_>>(),
             "files": files.iter().map(|f| serde_json::json!({"name": f.name, "bytes": f.data.len()})).collect::<Vec<_>>(),
+            "plugins": plugins.iter().map(|p| serde_json::json!({"path": p.path.display().to_string(), "source": p.source, "name": p.name, "sha256": p.sha256})).collect::<Vec<_>>(),
             "stats": stats,
         });
         outln!("{}", serde_json::to_string_pretty(&v)?);
@@ -167,6 +169,13 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
     for c in &ch {
         let t = |x: Option<u64>| x.map(|x| secs(x.saturating_sub(start))).unwrap_or_else(|| "-".into());
         outln!("{:<w$}  {:<24}  {:>9}  {:>12}  {:>12}", c.topic, c.schema_name, c.count, t(c.first_ns), t(c.last_ns));
+    }
+    if !plugins.is_empty() {
+        outln!();
+        outln!("plugins loaded:");
+        for p in &plugins {
+            outln!("  {} ({}, sha256 {})", p.path.display(), p.name, p.sha256);
+        }
     }
     if !files.is_empty() {
         outln!();

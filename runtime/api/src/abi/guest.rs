@@ -29,6 +29,7 @@ impl Exported {
     pub fn get(&self, name: &'static str, version: &'static str, types: &[fn() -> BlockType]) -> *const PluginHeader {
         let built = catch_unwind(AssertUnwindSafe(|| {
             *self.0.get_or_init(|| {
+                install_panic_hook();
                 let blocks: &'static [BlockType] = types.iter().map(|f| f()).collect::<Vec<_>>().leak();
                 let desc = Box::leak(Box::new(PluginDesc {
                     header: PluginHeader { magic: MAGIC, abi_version: ABI_VERSION, reserved: 0 },
@@ -145,6 +146,26 @@ struct Instance<B> {
     fault: Option<String>,
 }
 
+thread_local! {
+    /// The last panic on this thread, with its location, as the plugin's panic hook saw it.
+    static LAST_PANIC: std::cell::RefCell<Option<String>> = const { std::cell::RefCell::new(None) };
+}
+
+/// The plugin's own panic hook (its standard library is its own, and so is its hook): a panic
+/// prints nothing; its message and location are kept for the fault the host reports.
+fn install_panic_hook() {
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info.payload_as_str().unwrap_or("a panic without a message");
+        let at = info.location().map(|l| format!(" (at {}:{}:{})", l.file(), l.line(), l.column())).unwrap_or_default();
+        let _ = LAST_PANIC.try_with(|c| *c.borrow_mut() = Some(format!("{msg}{at}")));
+    }));
+}
+
+/// The message of the panic just caught: what the hook kept, else the payload's text.
+fn caught(p: &(dyn Any + Send)) -> String {
+    LAST_PANIC.try_with(|c| c.borrow_mut().take()).ok().flatten().unwrap_or_else(|| panic_message(p))
+}
+
 /// The text of a panic payload.
 pub fn panic_message(p: &(dyn Any + Send)) -> String {
     if let Some(s) = p.downcast_ref::<&str>() {
@@ -169,7 +190,7 @@ unsafe fn guard<B: PluginBlock>(inst: *mut c_void, f: impl FnOnce(&mut B)) -> St
     match catch_unwind(AssertUnwindSafe(|| f(block))) {
         Ok(()) => STATUS_OK,
         Err(p) => {
-            let msg = catch_unwind(AssertUnwindSafe(|| panic_message(&*p))).unwrap_or_default();
+            let msg = catch_unwind(AssertUnwindSafe(|| caught(&*p))).unwrap_or_default();
             // Dropping the payload runs the plugin's code: keep it from unwinding too.
             let _ = catch_unwind(AssertUnwindSafe(move || drop(p)));
             inst.fault = Some(msg);
@@ -191,7 +212,7 @@ unsafe extern "C" fn init<B: PluginBlock>(host: *const InitHost) -> *mut c_void 
             unsafe { (host.fail)(host.ctx, &error_desc(&e, &path)) };
         })),
         Err(p) => catch_unwind(AssertUnwindSafe(|| {
-            let msg = panic_message(&*p);
+            let msg = caught(&*p);
             let d = ErrorDesc { kind: 3, name: Str::EMPTY, path: Str::EMPTY, line: 0, col: 0, msg: Str::of(&msg) };
             unsafe { (host.fail)(host.ctx, &d) };
         })),

@@ -1,0 +1,10 @@
+//! A plugin that declares the next ABI version: the host must refuse it, naming both versions.
+
+use rexy_api::abi::{ABI_VERSION, MAGIC, PluginHeader};
+
+static HEADER: PluginHeader = PluginHeader { magic: MAGIC, abi_version: ABI_VERSION + 1, reserved: 0 };
+
+#[unsafe(no_mangle)]
+pub extern "C" fn rexy_plugin_entry() -> *const PluginHeader {
+    &HEADER
+}

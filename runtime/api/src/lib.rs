@@ -33,7 +33,7 @@
 //! - [`port`]: the handles, their marker types and the [`ports!`] macro;
 //! - [`context`]: [`StepCtx`], [`LoadedFile`], [`InitError`], [`Location`];
 //! - [`access`]: [`PortAccess`], [`InitAccess`];
-//! - [`plugin`]: [`PluginBlock`];
+//! - [`plugin`]: the [`PluginBlock`] trait;
 //! - [`abi`]: the C ABI, and in [`abi::guest`] its plugin side;
 //! - [`harness`]: the test harness.
 

@@ -12,7 +12,8 @@
 #[path = "../tests/plugin_util/mod.rs"]
 mod plugin_util;
 
-#[allow(dead_code)]
+// The template's unit tests are not run here (its `use`s for them would look unused).
+#[allow(dead_code, unused_imports)]
 #[path = "../templates/plugin/src/lib.rs"]
 mod template;
 

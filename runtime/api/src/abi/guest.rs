@@ -155,7 +155,9 @@ thread_local! {
 /// prints nothing; its message and location are kept for the fault the host reports.
 fn install_panic_hook() {
     std::panic::set_hook(Box::new(|info| {
-        let msg = info.payload_as_str().unwrap_or("a panic without a message");
+        let p = info.payload();
+        let msg = p.downcast_ref::<&str>().copied().or(p.downcast_ref::<String>().map(String::as_str));
+        let msg = msg.unwrap_or("a panic without a message");
         let at = info.location().map(|l| format!(" (at {}:{}:{})", l.file(), l.line(), l.column())).unwrap_or_default();
         let _ = LAST_PANIC.try_with(|c| *c.borrow_mut() = Some(format!("{msg}{at}")));
     }));

@@ -148,3 +148,50 @@ impl Harness {
         T::read(self.signals.get(i).unwrap_or(&crate::block::MISSING))
     }
 }
+
+/// A global allocator that counts allocations and reallocations (frees are not counted), for
+/// the tests that prove a tick allocates nothing:
+///
+/// ```ignore
+/// #[global_allocator]
+/// static ALLOC: CountingAlloc = CountingAlloc::new();
+/// let before = ALLOC.count();
+/// // ... many ticks ...
+/// assert_eq!(ALLOC.count(), before);
+/// ```
+pub struct CountingAlloc {
+    allocs: std::sync::atomic::AtomicUsize,
+}
+
+impl CountingAlloc {
+    /// A counter at zero (a `const fn`, for a `static`).
+    pub const fn new() -> Self {
+        CountingAlloc { allocs: std::sync::atomic::AtomicUsize::new(0) }
+    }
+
+    /// Allocations and reallocations so far, on every thread.
+    pub fn count(&self) -> usize {
+        self.allocs.load(std::sync::atomic::Ordering::SeqCst)
+    }
+}
+
+impl Default for CountingAlloc {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; only a counter is added.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        self.allocs.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        unsafe { std::alloc::System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, n: usize) -> *mut u8 {
+        self.allocs.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        unsafe { std::alloc::System.realloc(p, l, n) }
+    }
+}

@@ -8,30 +8,13 @@ use rexy_runtime::block::DiskFiles;
 use rexy_runtime::diagram::load_str;
 use rexy_runtime::exec::task::TaskRunner;
 use rexy_runtime::record::{TaskRecorder, TickInfo};
-use std::alloc::{GlobalAlloc, Layout, System};
+use rexy_runtime::testing::CountingAlloc;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: CountingAlloc = CountingAlloc::new();
 
 /// A task recorder that counts the ticks it is shown.
 struct Count(Arc<AtomicUsize>);
@@ -84,7 +67,7 @@ fn ticks_allocate_nothing() {
         r.step_blocks(0, 0);
         r.finish_tick(0, 0, 0, 0);
     }
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = ALLOC.count();
     for k in 1..5000u64 {
         for (i, r) in runners.iter_mut().enumerate() {
             if i == 0 || k % 10 == 0 {
@@ -94,7 +77,7 @@ fn ticks_allocate_nothing() {
             }
         }
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = ALLOC.count();
     assert_eq!(after - before, 0, "allocations during 5000 ticks");
     // Every recorder saw every tick of both tasks (5000 fast + 500 slow).
     for n in &seen {

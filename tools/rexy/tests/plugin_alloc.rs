@@ -14,28 +14,10 @@ use rexy_runtime::Value;
 use rexy_runtime::block::DiskFiles;
 use rexy_runtime::diagram::load_str;
 use rexy_runtime::exec::task::TaskRunner;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use rexy_runtime::testing::CountingAlloc;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: CountingAlloc = CountingAlloc::new();
 
 #[test]
 fn plugin_blocks_allocate_nothing_per_tick() {
@@ -64,15 +46,18 @@ fn plugin_blocks_allocate_nothing_per_tick() {
     r.reset();
     r.step_blocks(0, 0);
     r.finish_tick(0, 0, 0, 0);
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = ALLOC.count();
     let mut faults = 0;
     for k in 1..20_000u64 {
         faults += r.step_blocks(k, k * 1_000_000);
         r.finish_tick(k, k * 1_000_000, 0, 0);
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = ALLOC.count();
     assert_eq!(faults, 0);
     assert_eq!(after - before, 0, "allocations during 20000 ticks");
+    // The counter does count.
+    drop(std::hint::black_box(vec![0u8; 16]));
+    assert!(ALLOC.count() > after, "the counting allocator missed an allocation");
     // The blocks really ran: outputs follow the sine of the last tick.
     let out = |name: &str, port: usize| {
         let b = r.plan.blocks.iter().find(|b| b.name == name).unwrap();

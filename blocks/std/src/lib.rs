@@ -16,6 +16,7 @@
 //! - [`math`] — `GAIN`, `ADD`, `SUB`, `MUL`, `DIV`, `SUM`, `ABS_`;
 //! - [`nonlinear`] — `SAT`, `CMP`;
 //! - [`delay`] — `DEL`, `LPBRK`;
+//! - [`teleop`] — `TELEOP`, an operator's velocity command from a live client;
 //! - [`vector`] — `MUX`, `DEMUX`;
 //! - [`routing`] — `SSW`;
 //! - [`integ`] — `INTEG` and its vector form `INTEGV`;
@@ -33,6 +34,7 @@ pub mod math;
 pub mod nonlinear;
 pub mod routing;
 pub mod sources;
+pub mod teleop;
 pub mod vector;
 
 mod util;
@@ -79,10 +81,11 @@ pub fn register(r: &mut Registry) {
     add::<integ::IntegV>(r);
     add::<csv_table::CsvTab>(r);
     add::<csv_table::CsvPlay>(r);
+    add::<teleop::Teleop>(r);
 }
 
 /// The type names this crate registers, in registration order.
 pub const BLOCK_TYPES: &[&str] = &[
     "CNR", "CNB", "CNI", "CNV", "STEP", "RAMP", "SINE", "PULSE", "GAIN", "ADD", "SUB", "MUL", "DIV", "SUM", "ABS_",
-    "SAT", "CMP", "DEL", "LPBRK", "MUX", "DEMUX", "SSW", "INTEG", "INTEGV", "CSVTAB", "CSVPLAY",
+    "SAT", "CMP", "DEL", "LPBRK", "MUX", "DEMUX", "SSW", "INTEG", "INTEGV", "CSVTAB", "CSVPLAY", "TELEOP",
 ];

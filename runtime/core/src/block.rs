@@ -48,6 +48,7 @@
 //! block is stopped and the fault reported), but a panic is a bug.
 
 use crate::error::Location;
+use crate::external::{ClientInputs, Subscription};
 use crate::param::ParamValue;
 use crate::signal::{SignalType, Value};
 use rexy_api::port::{Any, Bool, Int, Matrix, PortType, Real, Vector};
@@ -130,6 +131,7 @@ pub struct InitCtx<'a> {
     params: &'a BTreeMap<String, ParamValue>,
     base_dir: &'a Path,
     files: &'a dyn FileSource,
+    inputs: Option<&'a ClientInputs>,
     loaded: Vec<LoadedFile>,
     pub(crate) input_types: Vec<Option<SignalType>>,
     pub(crate) output_types: Vec<Option<SignalType>>,
@@ -158,9 +160,32 @@ impl<'a> InitCtx<'a> {
             params,
             base_dir,
             files,
+            inputs: None,
             loaded: Vec::new(),
             input_types: spec.inputs.iter().map(scalar).collect(),
             output_types: spec.outputs.iter().map(scalar).collect(),
+        }
+    }
+
+    /// Gives the block the run's hub of client inputs (the loader does this; `None`: nothing
+    /// arrives from outside).
+    pub fn with_inputs(mut self, inputs: Option<&'a ClientInputs>) -> Self {
+        self.inputs = inputs;
+        self
+    }
+
+    /// Subscribes to messages clients publish on `topic` over the run's live connection
+    /// ([`crate::external`]): each is decoded by `decode` on the network thread and queued, up
+    /// to `capacity`, for the block's `step`. Without a live connection nothing ever arrives.
+    pub fn subscribe<T: Copy + Send + 'static>(
+        &self,
+        topic: &str,
+        capacity: usize,
+        decode: fn(&[u8]) -> Result<T, String>,
+    ) -> Subscription<T> {
+        match self.inputs {
+            Some(hub) => hub.subscribe(topic, capacity, decode),
+            None => Subscription::none(),
         }
     }
 
@@ -318,6 +343,17 @@ impl<'a> Io<'a> {
         }
     }
 
+    /// The number of the block's outputs.
+    pub fn output_count(&self) -> usize {
+        self.outputs.len()
+    }
+
+    /// Output `i` (by position in the spec) as a whole value, to write in place; for blocks
+    /// that handle their outputs generically ([`crate::external::Playback`]).
+    pub fn output_value_mut(&mut self, i: usize) -> Option<&mut Value> {
+        self.outputs.get_mut(i)
+    }
+
     /// A vector or matrix output's elements (column-major) to write in place, or an `Any`
     /// output's value. Holds what the block wrote last tick until it writes again.
     pub fn out_mut<T: PortMut>(&mut self, port: Out<T>) -> T::Mut<'_> {
@@ -457,4 +493,15 @@ pub trait Block: Send + 'static {
 
     /// Called once when the run ends, however it ends (duration reached, SIGINT, fault).
     fn exit(&mut self) {}
+
+    /// True when the block's outputs come from outside the diagram (an operator over a live
+    /// connection, a device), so that a re-run of a log cannot compute them again: the re-run
+    /// replaces the block by the outputs the log recorded, tick by tick
+    /// ([`crate::external`]). False by default.
+    fn external_outputs() -> bool
+    where
+        Self: Sized,
+    {
+        false
+    }
 }

@@ -12,6 +12,8 @@
 //! - the **executive** ([`exec`]): one real-time thread per task on an absolute-deadline grid,
 //!   or all tasks interleaved in simulated time, with lock-free hand-offs between tasks
 //!   ([`handoff`]) and per-task statistics ([`stats`]);
+//! - **outside inputs** ([`external`]): the hub through which a live connection's messages
+//!   reach blocks, and the playback of such blocks' recorded outputs when a log is re-run;
 //! - the **recording hook** ([`record`]) through which a logger (the `rexy-log` crate) receives
 //!   every tick's signals without ever blocking a task.
 //!
@@ -27,6 +29,7 @@ pub mod diagram;
 pub mod docs;
 pub mod error;
 pub mod exec;
+pub mod external;
 pub mod handoff;
 pub mod param;
 pub mod record;

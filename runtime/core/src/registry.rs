@@ -19,6 +19,9 @@ pub struct Entry {
     pub origin: &'static str,
     /// What the block adds to a log's 3-D scene, if anything.
     pub scene: Option<SceneFn>,
+    /// Its outputs come from outside the diagram ([`Block::external_outputs`]): a re-run plays
+    /// back what the log recorded.
+    pub external: bool,
 }
 
 fn build_boxed<T: Block>(ctx: &mut InitCtx<'_>) -> Result<Box<dyn Block>, InitError> {
@@ -45,7 +48,10 @@ impl Registry {
         if self.entries.contains_key(spec.name) || RESERVED.contains(&spec.name) {
             return Err(spec.name);
         }
-        self.entries.insert(spec.name, Entry { spec, build: build_boxed::<T>, origin, scene: None });
+        self.entries.insert(
+            spec.name,
+            Entry { spec, build: build_boxed::<T>, origin, scene: None, external: T::external_outputs() },
+        );
         Ok(self)
     }
 

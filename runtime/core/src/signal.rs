@@ -109,11 +109,30 @@ impl Value {
         }
     }
 
+    /// Overwrites the value in place from raw bits, in the layout recorders copy: reals as
+    /// `f64::to_bits`, integers as two's complement, booleans 0/1, vectors and matrices element
+    /// by element (column-major). Missing bits read as 0 (NaN for a real).
+    pub fn load_bits(&mut self, data: &[u64]) {
+        match self {
+            Value::Bool(b) => *b = data.first().copied().unwrap_or(0) != 0,
+            Value::Int(i) => *i = data.first().copied().unwrap_or(0) as i64,
+            Value::Real(x) => *x = data.first().map(|b| f64::from_bits(*b)).unwrap_or(f64::NAN),
+            Value::Vector(v) => fill_from_bits(v.as_mut_slice(), data),
+            Value::Matrix(m) => fill_from_bits(m.as_mut_slice(), data),
+        }
+    }
+
     /// True when every real element is finite (booleans and integers always are).
     pub fn is_finite(&self) -> bool {
         match self {
             Value::Bool(_) | Value::Int(_) => true,
             _ => self.as_slice().iter().all(|x| x.is_finite()),
         }
+    }
+}
+
+fn fill_from_bits(dst: &mut [f64], data: &[u64]) {
+    for (d, b) in dst.iter_mut().zip(data) {
+        *d = f64::from_bits(*b);
     }
 }

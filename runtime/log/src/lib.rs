@@ -17,6 +17,8 @@
 //!   metadata, recorded files) for `rexy replay`.
 //! - [`replay`]: what re-running a log needs from logs: `--set` changes to the stored diagram,
 //!   a log's duration, and the bit-for-bit comparison of two logs.
+//! - [`playback`]: what a re-run plays back from a log: the recorded outputs of blocks whose
+//!   outputs came from outside the diagram, and the ticks each real-time task really ran.
 //! - [`json`], [`foxglove`]: the encoders.
 //!
 //! This crate knows nothing of particular blocks, does not load or run diagrams (the
@@ -25,6 +27,7 @@
 pub mod error;
 pub mod foxglove;
 pub mod json;
+pub mod playback;
 pub mod reader;
 pub mod recorder;
 pub mod replay;

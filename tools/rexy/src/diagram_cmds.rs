@@ -33,6 +33,14 @@ pub struct RunArgs {
     /// Real time without SCHED_FIFO priorities or mlockall (plain threads).
     #[arg(long)]
     pub no_rt: bool,
+    /// Real time: let idle CPUs sleep deeply (do not hold /dev/cpu_dma_latency at 0; saves
+    /// power, wakes ticks later).
+    #[arg(long)]
+    pub allow_cpu_idle: bool,
+    /// Serve the run live over the Foxglove WebSocket protocol (real time only); clients
+    /// (Foxglove, `rexy pendant`) see every signal and can jog TELEOP blocks.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = crate::live::DEFAULT_ADDR)]
+    pub live: Option<String>,
     /// Print nothing but warnings and errors.
     #[arg(long, short)]
     pub quiet: bool,
@@ -89,6 +97,13 @@ impl Observer for RunView<'_> {
             );
         }
     }
+    fn serving(&mut self, host: &str, port: u16) {
+        if !self.args.quiet {
+            eprintln!(
+                "live: serving ws://{host}:{port} (Foxglove: Open connection > Foxglove WebSocket; or `rexy pendant {host}:{port}`)"
+            );
+        }
+    }
     fn progress(&mut self, t_ns: u64) {
         self.bar.set_position(t_ns);
         self.bar.set_message(format!("{:.1} s", t_ns as f64 * 1e-9));
@@ -125,6 +140,8 @@ pub fn run(a: RunArgs, registry: &Registry) -> anyhow::Result<ExitCode> {
         sim: a.sim,
         duration_ns,
         realtime: !a.no_rt,
+        allow_cpu_idle: a.allow_cpu_idle,
+        live: a.live.clone(),
         log: a.log.clone(),
         stop: Some(stop),
     };
@@ -143,6 +160,9 @@ pub fn run(a: RunArgs, registry: &Registry) -> anyhow::Result<ExitCode> {
     }
     if !a.quiet {
         print_stats(&stats);
+    }
+    if let Some(live) = stats.sinks.get("live") {
+        print_live(live);
     }
     if let Some(p) = &a.stats_json {
         std::fs::write(p, stats.to_json()).with_context(|| format!("writing {}", p.display()))?;
@@ -181,6 +201,22 @@ fn print_stats(stats: &RunStats) {
             format!("{} / {} / {}", ms(t.exec_ns.p50), ms(t.exec_ns.p99), ms(t.exec_ns.max)),
         );
     }
+}
+
+/// The live view's summary: always printed when ticks were dropped.
+fn print_live(live: &serde_json::Value) {
+    let n = |k: &str| live.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
+    let dropped: u64 =
+        live.get("dropped").and_then(|d| d.as_object()).map_or(0, |d| d.values().filter_map(|v| v.as_u64()).sum());
+    let line = format!(
+        "live: {} client(s), {} ticks sent, {} dropped (the live view fell behind; the log is unaffected), {} command(s) received, {} rejected",
+        n("clients"),
+        n("ticks_sent"),
+        dropped,
+        n("commands"),
+        n("rejected")
+    );
+    if dropped > 0 { eprintln!("warning: {line}") } else { outln!("{line}") }
 }
 
 pub fn check(a: CheckArgs, registry: &Registry) -> anyhow::Result<ExitCode> {

@@ -83,6 +83,8 @@ macro_rules! out {
 }
 
 mod diagram_cmds;
+pub mod live;
+mod pendant;
 pub mod registry;
 mod replay;
 mod robot_cmds;
@@ -146,6 +148,8 @@ enum Cmd {
     Bench(robot_cmds::BenchCmd),
     /// Inspect, export, plot and re-run MCAP logs.
     Replay(replay::ReplayArgs),
+    /// Jog a live run (`rexy run ... --live`) from the keyboard: a terminal teach pendant.
+    Pendant(pendant::PendantArgs),
 }
 
 /// The whole `rexy` command line, with the block types `register` adds compiled in beside the
@@ -170,6 +174,7 @@ pub fn main_with(register: impl FnOnce(&mut Registry)) -> ExitCode {
         Cmd::Ik(a) => robot_cmds::ik(a),
         Cmd::Bench(c) => robot_cmds::bench(c),
         Cmd::Replay(a) => replay::replay(a, &registry),
+        Cmd::Pendant(a) => pendant::pendant(a),
     };
     match result {
         Ok(code) => code,

@@ -7,13 +7,17 @@
 //! Errors that are the user's (a diagram that does not load, a log path that cannot be
 //! written) are [`Invalid`](crate::Invalid) (exit 2), reported before anything runs.
 
+use crate::live::LiveServer;
 use crate::{invalid, invalid_err};
+use rexy_log::playback::{LogRecording, tick_schedule};
 use rexy_log::reader::LogFile;
 use rexy_log::replay::{Difference, ParamSet, ReplayError, apply_sets, compare, log_duration};
 use rexy_log::{LogOptions, McapRecorder};
 use rexy_runtime::Registry;
-use rexy_runtime::diagram::{Plan, load_file, load_str};
+use rexy_runtime::block::DiskFiles;
+use rexy_runtime::diagram::{LoadEnv, Plan, load_with};
 use rexy_runtime::exec::{RunOptions, run_realtime, run_sim_observed};
+use rexy_runtime::external::ClientInputs;
 use rexy_runtime::record::RunRecorder;
 use rexy_runtime::stats::RunStats;
 use std::path::{Path, PathBuf};
@@ -38,6 +42,8 @@ pub trait Observer {
     fn starting(&mut self, _plan: &Plan) {}
     /// Simulated time only: the run reached nominal time `t_ns` (about every 1%).
     fn progress(&mut self, _t_ns: u64) {}
+    /// The live view serves at `host:port` (before `starting`).
+    fn serving(&mut self, _host: &str, _port: u16) {}
 }
 
 /// An observer that shows nothing.
@@ -50,8 +56,13 @@ pub struct Session<'a> {
     pub sim: bool,
     /// Nominal duration; without it a real-time run goes on until `stop`.
     pub duration_ns: Option<u64>,
-    /// Real time only: ask for SCHED_FIFO priorities and `mlockall`.
+    /// Real time only: ask for SCHED_FIFO priorities, `mlockall`, CPU pinning and a CPU
+    /// wake-up latency of 0.
     pub realtime: bool,
+    /// Real time only: do not hold `/dev/cpu_dma_latency` at 0.
+    pub allow_cpu_idle: bool,
+    /// Real time only: serve the run live at this `HOST:PORT` (Foxglove WebSocket protocol).
+    pub live: Option<String>,
     /// Record every signal to this MCAP file.
     pub log: Option<PathBuf>,
     /// Set to true to stop the run.
@@ -64,15 +75,29 @@ const REALTIME_START_NS: u64 = 50_000_000;
 
 /// Loads the diagram of `source`.
 pub fn load(source: Source<'_>, registry: &Registry) -> anyhow::Result<Plan> {
+    load_in(source, registry, None)
+}
+
+/// Loads the diagram of `source`, its blocks subscribing to client messages on `inputs`. From
+/// a log, blocks whose outputs came from outside the diagram play back what the log recorded.
+pub fn load_in(source: Source<'_>, registry: &Registry, inputs: Option<&ClientInputs>) -> anyhow::Result<Plan> {
     match source {
-        Source::File(path) => load_file(path, registry).map_err(|e| invalid(e.to_string())),
+        Source::File(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| {
+                let msg = format!("cannot read the diagram: {e}");
+                invalid(rexy_runtime::error::LoadError { file: path.to_path_buf(), line: 0, col: 0, msg }.to_string())
+            })?;
+            load_with(path, &text, registry, &LoadEnv { files: &DiskFiles, inputs, recorded: None })
+                .map_err(|e| invalid(e.to_string()))
+        }
         Source::Log { log, sets } => {
             let (path, toml) = log.diagram().map_err(invalid_err)?;
             let text = apply_sets(&toml, sets).map_err(|e| match e {
                 ReplayError::Invalid(m) => invalid(m),
                 ReplayError::Log(e) => invalid_err(e),
             })?;
-            load_str(&path, &text, registry, &log.recorded_files())
+            let env = LoadEnv { files: &log.recorded_files(), inputs, recorded: Some(&LogRecording { log }) };
+            load_with(&path, &text, registry, &env)
                 .map_err(|e| invalid(format!("the diagram stored in {} does not load: {e}", log.path.display())))
         }
     }
@@ -91,22 +116,58 @@ impl Session<'_> {
 
     /// Load, open the sinks, run, finish: the run's statistics.
     pub fn run(&self, registry: &Registry, observer: &mut dyn Observer) -> anyhow::Result<RunStats> {
-        let plan = load(self.source, registry)?;
+        if self.sim && self.live.is_some() {
+            return Err(invalid("--live serves a real-time run: leave out --sim"));
+        }
+        // Client messages reach blocks (TELEOP) through this hub; without --live nothing arrives.
+        let hub = Arc::new(ClientInputs::new());
+        let plan = load_in(self.source, registry, Some(&hub))?;
         observer.loaded(&plan);
+        // A re-run of a real-time log runs the ticks the original ran, skipping the same ones.
+        let schedule = match self.source {
+            Source::Log { log, .. } if self.sim => {
+                let names: Vec<String> = plan.tasks.iter().map(|t| t.name.clone()).collect();
+                Some(tick_schedule(log, &names).map_err(invalid_err)?).filter(|s| !s.is_empty())
+            }
+            _ => None,
+        };
         let start_wall_ns = rexy_runtime::exec::clock::wall_ns() + REALTIME_START_NS;
-        let sinks = self.open_sinks()?;
+        let mut sinks = self.open_sinks()?;
+        let live = match &self.live {
+            Some(addr) => Some(LiveServer::start(addr, hub.clone())?),
+            None => None,
+        };
+        if let Some(l) = &live {
+            observer.serving(&l.host, l.port);
+            sinks.push(Box::new(l.recorder()));
+        }
         let opts = RunOptions {
             duration_ns: self.duration_ns,
             stop: self.stop.clone(),
             realtime: self.realtime,
+            allow_cpu_idle: self.allow_cpu_idle,
+            schedule,
             start_wall_ns: (!self.sim).then_some(start_wall_ns),
         };
         observer.starting(&plan);
-        let stats = if self.sim {
-            run_sim_observed(plan, &opts, sinks, &mut |t| observer.progress(t))?
+        let result = if self.sim {
+            run_sim_observed(plan, &opts, sinks, &mut |t| observer.progress(t))
         } else {
-            run_realtime(plan, &opts, sinks)?
+            run_realtime(plan, &opts, sinks)
         };
+        let mut stats = match result {
+            Ok(s) => s,
+            Err(e) => {
+                if let Some(l) = live {
+                    l.stop();
+                }
+                return Err(e.into());
+            }
+        };
+        if let Some(l) = live {
+            stats.sinks.insert("live".into(), l.report());
+            l.stop();
+        }
         Ok(stats)
     }
 }
@@ -134,6 +195,8 @@ pub fn rerun(log: &LogFile, registry: &Registry, sets: &[ParamSet], out: &Path) 
         sim: true,
         duration_ns: Some(duration_ns),
         realtime: false,
+        allow_cpu_idle: false,
+        live: None,
         log: Some(out.to_path_buf()),
         stop: None,
     };

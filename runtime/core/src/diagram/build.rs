@@ -9,6 +9,7 @@ use super::order::execution_order;
 use super::{BlockInstance, Plan, TaskPlan};
 use crate::block::{Block, BlockSpec, DiskFiles, FileSource, InitCtx, InitError, LoadedFile, PortDefault};
 use crate::error::{LoadError, Location, line_col};
+use crate::external::{ClientInputs, Playback, RecordedOutputs};
 use crate::handoff::{self, INPORT_SPEC, InportBlock, OUTPORT_SPEC, OutportBlock, Reader, Writer};
 use crate::param::{ParamDefault, ParamKind, ParamSpec, ParamValue};
 use crate::registry::{Registry, closest};
@@ -32,7 +33,24 @@ pub fn load_file(path: &Path, registry: &Registry) -> Result<Plan, LoadError> {
 
 /// Loads and validates diagram `text` (reported as `path`); block files come from `files`.
 pub fn load_str(path: &Path, text: &str, registry: &Registry, files: &dyn FileSource) -> Result<Plan, LoadError> {
-    Loader { path, text, registry, files }.load()
+    load_with(path, text, registry, &LoadEnv { files, inputs: None, recorded: None })
+}
+
+/// What a diagram is loaded with besides its text: where block files come from, and, for
+/// blocks whose outputs come from outside the diagram ([`crate::external`]), the live hub they
+/// subscribe to or the recording a re-run plays back.
+pub struct LoadEnv<'a> {
+    pub files: &'a dyn FileSource,
+    /// Handed to every block's [`InitCtx`] (`None`: nothing arrives from outside).
+    pub inputs: Option<&'a ClientInputs>,
+    /// A re-run: blocks that declare [`Block::external_outputs`] are replaced by the outputs
+    /// recorded here.
+    pub recorded: Option<&'a dyn RecordedOutputs>,
+}
+
+/// Loads and validates diagram `text` (reported as `path`) in `env`.
+pub fn load_with(path: &Path, text: &str, registry: &Registry, env: &LoadEnv<'_>) -> Result<Plan, LoadError> {
+    Loader { path, text, registry, env }.load()
 }
 
 enum Role {
@@ -62,6 +80,7 @@ struct PTask {
     factor: u64,
     priority: Option<u8>,
     offset_ticks: u64,
+    cpu: Option<usize>,
     blocks: Vec<PBlock>,
     links: Vec<PLink>,
 }
@@ -70,7 +89,7 @@ struct Loader<'a> {
     path: &'a Path,
     text: &'a str,
     registry: &'a Registry,
-    files: &'a dyn FileSource,
+    env: &'a LoadEnv<'a>,
 }
 
 type R<T> = Result<T, LoadError>;
@@ -180,6 +199,10 @@ impl Loader<'_> {
             Some(o) => *o.get_ref() as u64,
             None => 0,
         };
+        let cpu = match &ts.cpu {
+            Some(c) => Some(self.cpu(c)?),
+            None => None,
+        };
         // Periods and offsets up to about a day; beyond, nanosecond arithmetic could overflow.
         const MAX_NS: u64 = 100_000 * 1_000_000_000;
         if factor.checked_mul(tick_ns).is_none_or(|p| p > MAX_NS) {
@@ -206,7 +229,24 @@ impl Loader<'_> {
             }
             blocks.push(self.block(b, name, period_s, files)?);
         }
-        Ok(PTask { name: name.clone(), factor, priority, offset_ticks, blocks, links: Vec::new() })
+        Ok(PTask { name: name.clone(), factor, priority, offset_ticks, cpu, blocks, links: Vec::new() })
+    }
+
+    /// A task's `cpu = N`: a CPU this process may run on (its affinity mask, as `taskset` or a
+    /// container set it).
+    fn cpu(&self, c: &Spanned<i64>) -> R<usize> {
+        let allowed = crate::exec::realtime::allowed_cpus();
+        let list = crate::exec::realtime::cpu_list(&allowed);
+        match usize::try_from(*c.get_ref()) {
+            Ok(n) if allowed.contains(&n) => Ok(n),
+            _ => Err(self.err(
+                c.span(),
+                format!(
+                    "`cpu = {}`: rexy may run on CPU {list} here; give one of them, or leave `cpu` out",
+                    c.get_ref()
+                ),
+            )),
+        }
     }
 
     fn block(&self, b: &Spanned<BlockSection>, task: &str, period_s: f64, files: &mut Vec<LoadedFile>) -> R<PBlock> {
@@ -238,12 +278,23 @@ impl Loader<'_> {
         let spec = entry.spec;
         let params = self.params(bs, spec)?;
         let dir = self.path.parent().unwrap_or(Path::new("."));
-        let mut ctx = InitCtx::new(name, spec, period_s, &params, dir, self.files);
-        let block = (entry.build)(&mut ctx).map_err(|e| self.init_error(e, bs, task))?;
+        let mut ctx = InitCtx::new(name, spec, period_s, &params, dir, self.env.files).with_inputs(self.env.inputs);
+        let mut block = (entry.build)(&mut ctx).map_err(|e| self.init_error(e, bs, task))?;
         files.extend(ctx.take_loaded());
         let (in_types, out_types) = ctx.port_types().map_err(|p| {
             self.err(span.clone(), format!("block type `{type_name}` did not size its port `{p}` (a bug in the block)"))
         })?;
+        if entry.external
+            && let Some(rec) = self.env.recorded
+        {
+            // Its outputs came from outside: play back what the log recorded.
+            let outputs: Vec<(&'static str, SignalType)> =
+                spec.outputs.iter().map(|p| p.name).zip(out_types.iter().copied()).collect();
+            let recorded = rec.recorded(task, name, &outputs).map_err(|e| {
+                self.err(span.clone(), format!("block `{task}.{name}` ({type_name}) cannot be replayed: {e}"))
+            })?;
+            block = Box::new(Playback::new(recorded));
+        }
         Ok(PBlock {
             name: name.clone(),
             span,
@@ -640,6 +691,7 @@ impl Loader<'_> {
                 period_ns,
                 priority,
                 offset_ns: t.offset_ticks * tick_ns,
+                cpu: t.cpu,
                 blocks,
                 signals,
             });

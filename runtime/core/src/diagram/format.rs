@@ -11,6 +11,7 @@
 //! factor = 1                   # period = factor * tick (or `period = 0.001`)
 //! priority = 90                # SCHED_FIFO priority 1..99, higher first (optional)
 //! offset = 0                   # first release after `offset` ticks (optional)
+//! cpu = 1                      # real time: pin the task's thread to CPU 1 (optional)
 //!
 //!   [[task.block]]
 //!   name = "CNR_u"
@@ -59,6 +60,9 @@ pub struct TaskSection {
     /// Start offset in ticks.
     #[serde(default)]
     pub offset: Option<Spanned<i64>>,
+    /// Real time: the CPU the task's thread is pinned to (optional).
+    #[serde(default)]
+    pub cpu: Option<Spanned<i64>>,
     #[serde(default, rename = "block")]
     pub blocks: Vec<Spanned<BlockSection>>,
     #[serde(default, rename = "link")]

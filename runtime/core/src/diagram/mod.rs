@@ -33,6 +33,8 @@ pub struct TaskPlan {
     pub priority: u8,
     /// Release offset of the first tick.
     pub offset_ns: u64,
+    /// Real time: the CPU the task's thread is pinned to (`cpu = N`).
+    pub cpu: Option<usize>,
     /// Blocks in execution order.
     pub blocks: Vec<BlockInstance>,
     /// Initial signal table: every block's outputs, then the constants feeding open inputs.
@@ -82,4 +84,4 @@ pub mod build;
 pub mod format;
 pub mod order;
 
-pub use build::{load_file, load_str};
+pub use build::{LoadEnv, load_file, load_str, load_with};

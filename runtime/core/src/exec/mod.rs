@@ -27,8 +27,17 @@ pub struct RunOptions {
     pub duration_ns: Option<u64>,
     /// Set to true to stop the run (SIGINT/SIGTERM handlers set it).
     pub stop: Option<Arc<AtomicBool>>,
-    /// Real time only: ask for SCHED_FIFO priorities and `mlockall`.
+    /// Real time only: ask for SCHED_FIFO priorities and `mlockall`, pin tasks that name a
+    /// `cpu`, and hold `/dev/cpu_dma_latency` at 0 while the run lasts.
     pub realtime: bool,
+    /// Real time only: do not hold `/dev/cpu_dma_latency` at 0 (the CPUs may enter deep idle
+    /// states between ticks: less power, wake-ups up to hundreds of microseconds late).
+    pub allow_cpu_idle: bool,
+    /// Simulated time only: for the tasks named here, the tick indices to run (increasing);
+    /// every other tick of the task is skipped and counted as an overrun. A re-run of a
+    /// real-time log follows the ticks the original ran, so that ticks skipped there (overruns)
+    /// are skipped again and every block steps the same number of times.
+    pub schedule: Option<std::collections::BTreeMap<String, Vec<u64>>>,
     /// The wall-clock instant (ns since the Unix epoch) of nominal time 0, given to every
     /// recorder in the run's layout. Real time starts its grids there (right away if it has
     /// passed; `None`: 2 ms from now); simulated time only reports it (`None`: now).

@@ -3,6 +3,11 @@
 //! - Each thread asks for SCHED_FIFO at its task's priority (thread-priority); the process asks
 //!   for `mlockall`. Where the OS refuses, one clear warning says how to allow it and the run
 //!   goes on at normal priority.
+//! - While the run lasts the process holds `/dev/cpu_dma_latency` at 0 ([`CpuLatency`]), as
+//!   cyclictest does: idle CPUs stay out of deep C-states, whose exit latency (tens to hundreds
+//!   of microseconds) would otherwise be added to every wake-up. Where the file cannot be
+//!   opened, one warning; `RunOptions::allow_cpu_idle` opts out.
+//! - A task with `cpu = N` pins its thread to that CPU (`sched_setaffinity`).
 //! - Tick k of a task is released at `start + offset + k * period`. A tick that ends after the
 //!   next release makes the task skip the grid points it missed (counted as overruns); it never
 //!   runs missed ticks back to back and never shifts the grid.
@@ -31,6 +36,9 @@ pub fn run_realtime(
     mut recorders: Vec<Box<dyn RunRecorder>>,
 ) -> Result<RunStats, ExecError> {
     let memory_problem = if opts.realtime { lock_memory() } else { None };
+    // Held until this function returns, whatever ends the run.
+    let latency = (opts.realtime && !opts.allow_cpu_idle).then(CpuLatency::hold);
+    let latency_problem = latency.as_ref().and_then(|l| l.as_ref().err().cloned());
     let priority_problem: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
     let stop = opts.stop.clone().unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
     let duration = opts.duration_ns.unwrap_or(u64::MAX);
@@ -46,6 +54,7 @@ pub fn run_realtime(
         let priority_problem = priority_problem.clone();
         let name = runner.plan.name.clone();
         let prio = runner.plan.priority;
+        let cpu = runner.plan.cpu;
         let want_rt = opts.realtime;
         // A plain thread that raises its own priority: where the OS refuses, the task still
         // runs (at normal priority) and one warning says why.
@@ -57,6 +66,13 @@ pub fn run_realtime(
                     && let Ok(mut p) = priority_problem.lock()
                 {
                     p.get_or_insert(e);
+                }
+                if want_rt
+                    && let Some(cpu) = cpu
+                    && let Err(e) = pin_to_cpu(cpu)
+                    && let Ok(mut p) = priority_problem.lock()
+                {
+                    p.get_or_insert(format!("CPU {cpu} refused: {e}"));
                 }
                 task_loop(runner, start, duration, &stop)
             })
@@ -76,9 +92,25 @@ pub fn run_realtime(
     if let Some(w) = realtime_warning(priority_problem, memory_problem) {
         warnings.push(w);
     }
+    if let Some(e) = latency_problem {
+        warnings.push(format!(
+            "CPU wake-up latency not held at 0 ({e}): idle CPUs may enter deep sleep states and wake \
+             ticks late. To allow it, run as root or give your user write access to /dev/cpu_dma_latency \
+             (a udev rule); --allow-cpu-idle silences this"
+        ));
+    }
+    drop(latency);
     let nominal_ns = if duration == u64::MAX { end.saturating_sub(start) } else { duration };
     let mode = RunMode::Realtime.name().into();
-    let stats = RunStats { tasks, mode, wall_ns: end.saturating_sub(start), nominal_ns, warnings, faults };
+    let stats = RunStats {
+        tasks,
+        mode,
+        wall_ns: end.saturating_sub(start),
+        nominal_ns,
+        warnings,
+        faults,
+        ..Default::default()
+    };
     finish(&mut recorders, &stats)?;
     Ok(stats)
 }
@@ -181,4 +213,64 @@ fn lock_memory() -> Option<String> {
         return Some(format!("mlockall: {}", std::io::Error::last_os_error()));
     }
     None
+}
+
+/// `/dev/cpu_dma_latency` held at 0 µs (the PM QoS interface) while this value lives: the
+/// kernel keeps every CPU out of idle states whose exit latency exceeds it. The request lasts as
+/// long as the file stays open.
+pub struct CpuLatency {
+    _file: std::fs::File,
+}
+
+impl CpuLatency {
+    /// Opens the file and writes a 32-bit 0. `Err(reason)` where that is not allowed.
+    pub fn hold() -> Result<CpuLatency, String> {
+        use std::io::Write;
+        let path = "/dev/cpu_dma_latency";
+        let mut f = std::fs::OpenOptions::new().write(true).open(path).map_err(|e| format!("{path}: {e}"))?;
+        f.write_all(&0i32.to_ne_bytes()).map_err(|e| format!("{path}: {e}"))?;
+        Ok(CpuLatency { _file: f })
+    }
+}
+
+/// The CPUs this process may run on (its affinity mask), in increasing order.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: sched_getaffinity writes at most `size_of::<cpu_set_t>()` bytes into `set`.
+    let ok = unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } == 0;
+    if !ok {
+        return (0..std::thread::available_parallelism().map_or(1, |n| n.get())).collect();
+    }
+    // SAFETY: CPU_ISSET reads the initialised set for indices below CPU_SETSIZE.
+    (0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, &set) }).collect()
+}
+
+/// `0-3,6` for a list of CPUs.
+pub fn cpu_list(cpus: &[usize]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < cpus.len() {
+        let mut j = i;
+        while j + 1 < cpus.len() && cpus[j + 1] == cpus[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j > i { format!("{}-{}", cpus[i], cpus[j]) } else { cpus[i].to_string() });
+        i = j + 1;
+    }
+    if parts.is_empty() { "(none)".into() } else { parts.join(",") }
+}
+
+/// Pins the calling thread to CPU `cpu`.
+fn pin_to_cpu(cpu: usize) -> Result<(), String> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(format!("no CPU {cpu}"));
+    }
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; `cpu` is below CPU_SETSIZE.
+    let rc = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error().to_string()) }
 }

@@ -34,7 +34,18 @@ pub fn run_sim_observed(
     for r in &mut runners {
         r.reset();
     }
-    let mut next_tick: Vec<u64> = vec![0; runners.len()];
+    // Per task, the ticks to run when a schedule names it (a re-run following its original).
+    let schedules: Vec<Option<&[u64]>> =
+        runners.iter().map(|r| opts.schedule.as_ref().and_then(|s| s.get(&r.plan.name)).map(Vec::as_slice)).collect();
+    let mut pos: Vec<usize> = vec![0; runners.len()];
+    let scheduled = |i: usize, pos: &[usize]| match schedules[i] {
+        Some(s) => s.get(pos[i]).copied().unwrap_or(u64::MAX),
+        None => pos[i] as u64,
+    };
+    let mut next_tick: Vec<u64> = (0..runners.len()).map(|i| scheduled(i, &pos)).collect();
+    for (i, r) in runners.iter_mut().enumerate() {
+        r.stats.overruns = if next_tick[i] == u64::MAX { 0 } else { next_tick[i] };
+    }
     let step = (duration / 100).max(1);
     let mut next_report = step;
     'run: loop {
@@ -51,12 +62,16 @@ pub fn run_sim_observed(
         }
         for &i in &order {
             let r = &mut runners[i];
-            let t = r.plan.offset_ns + next_tick[i] * r.plan.period_ns;
+            let t = r.plan.offset_ns.saturating_add(next_tick[i].saturating_mul(r.plan.period_ns));
             if t == t_min {
                 let k = next_tick[i];
                 r.step_blocks(k, t);
                 r.finish_tick(k, t, 0, 0);
-                next_tick[i] += 1;
+                pos[i] += 1;
+                next_tick[i] = scheduled(i, &pos);
+                if schedules[i].is_some() && next_tick[i] != u64::MAX {
+                    r.stats.overruns += next_tick[i].saturating_sub(k + 1);
+                }
             }
         }
         if t_min >= next_report {
@@ -75,6 +90,7 @@ pub fn run_sim_observed(
         nominal_ns: duration,
         warnings,
         faults: runners.iter().flat_map(|r| r.faults.iter().cloned()).collect(),
+        ..Default::default()
     };
     drop(runners);
     finish(&mut recorders, &stats)?;

@@ -227,19 +227,5 @@ fn copy_value(dst: &mut [u64], v: Option<&Value>, ty: SignalType) {
 
 /// Restores a `Value` in place from the raw bits a task recorder copied (same type and size).
 pub fn restore_value(v: &mut Value, data: &[u64]) {
-    match v {
-        Value::Bool(b) => *b = data.first().copied().unwrap_or(0) != 0,
-        Value::Int(i) => *i = data.first().copied().unwrap_or(0) as i64,
-        Value::Real(x) => *x = data.first().map(|b| f64::from_bits(*b)).unwrap_or(f64::NAN),
-        Value::Vector(vec) => {
-            for (d, b) in vec.as_mut_slice().iter_mut().zip(data) {
-                *d = f64::from_bits(*b);
-            }
-        }
-        Value::Matrix(m) => {
-            for (d, b) in m.as_mut_slice().iter_mut().zip(data) {
-                *d = f64::from_bits(*b);
-            }
-        }
-    }
+    v.load_bits(data);
 }

@@ -1,0 +1,211 @@
+//! Blocks whose outputs come from outside the diagram: an operator's commands over a live
+//! connection today, hardware tomorrow. Two halves:
+//!
+//! - **Live**: a [`ClientInputs`] hub, created by whoever runs the diagram (the `rexy` session)
+//!   and handed to the loader, which gives it to each block's [`InitCtx`](crate::InitCtx). A
+//!   block subscribes to a topic at init with a decoder; the network thread calls
+//!   [`ClientInputs::deliver`] with every message a client publishes, decodes it there into a
+//!   `Copy` value and sends it through a bounded crossbeam channel; the block receives with
+//!   `try_recv` in `step`. Nothing on the task's side locks, allocates or waits (see
+//!   [`Subscription`]).
+//! - **Replay**: a block type whose outputs come from outside declares it
+//!   ([`Block::external_outputs`](crate::Block::external_outputs)). When a diagram is loaded to
+//!   re-run a log, the loader is given the log's [`RecordedOutputs`]: every such block is still
+//!   built (its parameters validated, its ports sized), then replaced by a [`Playback`] block
+//!   that writes, tick by tick, exactly the outputs the log recorded. The rest of the diagram
+//!   then re-runs bit for bit as if the operator were there again.
+
+use crate::block::{Block, BlockSpec, Io, StepCtx};
+use crate::signal::SignalType;
+use crossbeam_channel::{Receiver, Sender, TrySendError};
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// What [`ClientInputs::deliver`] did with one message.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Delivery {
+    /// Subscribers of the topic that received the value.
+    pub accepted: usize,
+    /// Subscribers whose queue was full (the block is not stepping: the value was dropped).
+    pub full: usize,
+    /// The message did not decode (nothing was sent); the decoder's reason.
+    pub error: Option<String>,
+}
+
+type DeliverFn = Box<dyn Fn(&[u8]) -> Delivery + Send + Sync>;
+
+struct Subscriber {
+    deliver: DeliverFn,
+}
+
+/// The hub through which client messages reach blocks: topic → subscribers. Built once per run;
+/// blocks subscribe while the diagram loads, the network thread delivers while it runs.
+///
+/// The hub's map is behind a mutex, taken only at load (subscribing) and on the network thread
+/// (delivering): never on a task's thread.
+#[derive(Default)]
+pub struct ClientInputs {
+    topics: Mutex<BTreeMap<String, Vec<Subscriber>>>,
+    /// Messages on topics nobody subscribed to.
+    pub unrouted: AtomicU64,
+    /// Values dropped because a subscriber's queue was full.
+    pub dropped: AtomicU64,
+}
+
+impl ClientInputs {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Subscribes to `topic`: every message a client publishes there is decoded by `decode` on
+    /// the network thread and queued (up to `capacity` values) for the returned [`Subscription`].
+    pub fn subscribe<T: Copy + Send + 'static>(
+        &self,
+        topic: &str,
+        capacity: usize,
+        decode: fn(&[u8]) -> Result<T, String>,
+    ) -> Subscription<T> {
+        let (tx, rx): (Sender<T>, Receiver<T>) = crossbeam_channel::bounded(capacity.max(1));
+        let deliver: DeliverFn = Box::new(move |payload| match decode(payload) {
+            Ok(v) => match tx.try_send(v) {
+                Ok(()) => Delivery { accepted: 1, ..Delivery::default() },
+                Err(TrySendError::Full(_)) => Delivery { full: 1, ..Delivery::default() },
+                Err(TrySendError::Disconnected(_)) => Delivery::default(),
+            },
+            Err(e) => Delivery { error: Some(e), ..Delivery::default() },
+        });
+        if let Ok(mut topics) = self.topics.lock() {
+            topics.entry(topic.to_string()).or_default().push(Subscriber { deliver });
+        }
+        Subscription { rx: Some(rx) }
+    }
+
+    /// The topics blocks subscribed to.
+    pub fn topics(&self) -> Vec<String> {
+        self.topics.lock().map(|t| t.keys().cloned().collect()).unwrap_or_default()
+    }
+
+    /// Hands one client message on `topic` to its subscribers (network thread). Decodes once per
+    /// subscriber; never blocks: a full queue drops the value and counts it.
+    pub fn deliver(&self, topic: &str, payload: &[u8]) -> Delivery {
+        let Ok(topics) = self.topics.lock() else { return Delivery::default() };
+        let Some(subs) = topics.get(topic) else {
+            self.unrouted.fetch_add(1, Ordering::Relaxed);
+            return Delivery::default();
+        };
+        let mut total = Delivery::default();
+        for s in subs {
+            let d = (s.deliver)(payload);
+            total.accepted += d.accepted;
+            total.full += d.full;
+            total.error = total.error.or(d.error);
+        }
+        self.dropped.fetch_add(total.full as u64, Ordering::Relaxed);
+        total
+    }
+}
+
+/// A block's end of a [`ClientInputs`] topic, or nothing (no hub: the diagram runs without a
+/// live connection, and nothing ever arrives).
+///
+/// [`Subscription::latest`] is `try_recv` on a bounded (array) crossbeam channel: lock-free,
+/// allocation-free. crossbeam's channels take a mutex only to wake a thread blocked in
+/// `send`/`recv` (their `SyncWaker`, which checks an atomic "anyone waiting?" flag first). Here
+/// nobody ever blocks: the network thread only calls `try_send`, the task only `try_recv`, so
+/// that flag is never set and neither side ever reaches the mutex.
+pub struct Subscription<T> {
+    rx: Option<Receiver<T>>,
+}
+
+impl<T> Subscription<T> {
+    /// A subscription on which nothing ever arrives.
+    pub fn none() -> Self {
+        Subscription { rx: None }
+    }
+
+    /// The newest value queued since the last call, if any (older ones are skipped).
+    #[inline]
+    pub fn latest(&self) -> Option<T> {
+        let rx = self.rx.as_ref()?;
+        let mut last = None;
+        while let Ok(v) = rx.try_recv() {
+            last = Some(v);
+        }
+        last
+    }
+}
+
+/// The outputs one block recorded, tick by tick: `t_ns[i]` is the nominal time of tick `i`,
+/// its outputs' raw bits are `bits[i * stride .. (i + 1) * stride]` (see [`crate::Value::load_bits`]),
+/// in port order. Ticks are in increasing time.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Recorded {
+    pub t_ns: Vec<u64>,
+    pub stride: usize,
+    pub bits: Vec<u64>,
+}
+
+/// Where a re-run gets the outputs of blocks whose outputs came from outside (a log).
+pub trait RecordedOutputs {
+    /// What block `block` of task `task` output on each tick, for its `outputs` (port names and
+    /// types, in port order). `Err` says why the recording cannot provide them.
+    fn recorded(&self, task: &str, block: &str, outputs: &[(&'static str, SignalType)]) -> Result<Recorded, String>;
+}
+
+/// A block that writes what another block recorded: at a tick whose nominal time the recording
+/// holds, its outputs are the recorded ones, bit for bit; at any other tick (a tick the original
+/// run skipped), they hold. Built by the loader in place of an external block when a log is
+/// re-run; it carries the replaced block's spec, so the log looks the same.
+pub struct Playback {
+    rec: Recorded,
+    /// Next tick of the recording to play.
+    next: usize,
+}
+
+impl Playback {
+    pub fn new(rec: Recorded) -> Self {
+        Playback { rec, next: 0 }
+    }
+}
+
+impl Block for Playback {
+    fn spec() -> &'static BlockSpec {
+        &PLAYBACK_SPEC
+    }
+    fn init(_ctx: &mut crate::InitCtx<'_>) -> Result<Self, crate::InitError> {
+        Err(crate::InitError::Other("Playback blocks are built by the loader from a recording".into()))
+    }
+    fn step(&mut self, ctx: &StepCtx, io: &mut Io<'_>) {
+        let r = &self.rec;
+        while r.t_ns.get(self.next).is_some_and(|&t| t < ctx.t_ns) {
+            self.next += 1;
+        }
+        if r.t_ns.get(self.next) != Some(&ctx.t_ns) {
+            return;
+        }
+        let start = self.next * r.stride;
+        let Some(mut bits) = r.bits.get(start..start + r.stride) else { return };
+        for i in 0..io.output_count() {
+            let Some(v) = io.output_value_mut(i) else { break };
+            let n = v.signal_type().scalar_count();
+            let (mine, rest) = bits.split_at(n.min(bits.len()));
+            v.load_bits(mine);
+            bits = rest;
+        }
+        self.next += 1;
+    }
+    fn reset(&mut self) {
+        self.next = 0;
+    }
+}
+
+/// Only for [`Block::spec`]: a playback block reports its replaced block's spec to the run.
+static PLAYBACK_SPEC: BlockSpec = BlockSpec {
+    name: "Playback",
+    summary: "Writes the outputs a block recorded (re-runs of logs).",
+    doc: "",
+    inputs: &[],
+    outputs: &[],
+    params: &[],
+};

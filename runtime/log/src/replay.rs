@@ -139,13 +139,48 @@ fn digest(log: &LogFile, until_ns: u64) -> Result<(Digest, u64), LogError> {
         let t = m.log_time.saturating_sub(start);
         if t < until_ns && !is_timing(m.topic) {
             let mut h = DefaultHasher::new();
-            m.data.hash(&mut h);
+            match relative_stamps(m.topic, m.data, start) {
+                Some(v) => v.to_string().hash(&mut h),
+                None => m.data.hash(&mut h),
+            }
             d.entry(m.topic.to_string()).or_default().push((t, h.finish()));
             n += 1;
         }
         Ok(())
     })?;
     Ok((d, n))
+}
+
+/// Scene messages (`/{task}/{block}/tf/...`, `/{task}/{block}/scene`) carry their log time
+/// inside, as Foxglove `timestamp` objects: a real-time log's are wall-clock instants, a
+/// re-run's start at 0. Such a message with its timestamps made relative to the log's start
+/// (`None` for every other message, compared as it is).
+fn relative_stamps(topic: &str, data: &[u8], start: u64) -> Option<J> {
+    if topic.matches('/').count() < 3 || !data.windows(11).any(|w| w == b"\"timestamp\"") {
+        return None;
+    }
+    fn walk(v: &mut J, start: u64) {
+        match v {
+            J::Object(m) => {
+                for (k, x) in m.iter_mut() {
+                    if k == "timestamp"
+                        && let (Some(sec), Some(nsec)) =
+                            (x.get("sec").and_then(J::as_u64), x.get("nsec").and_then(J::as_u64))
+                    {
+                        let t = (sec * 1_000_000_000 + nsec).saturating_sub(start);
+                        *x = serde_json::json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
+                    } else {
+                        walk(x, start);
+                    }
+                }
+            }
+            J::Array(a) => a.iter_mut().for_each(|x| walk(x, start)),
+            _ => {}
+        }
+    }
+    let mut v: J = serde_json::from_slice(data).ok()?;
+    walk(&mut v, start);
+    Some(v)
 }
 
 /// Timing channels (`/rexy/{task}/timing`) hold measurements of the machine, not signals: a

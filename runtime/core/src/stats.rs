@@ -99,9 +99,9 @@ pub struct RunStats {
     pub warnings: Vec<String>,
     /// Faults contained during the run (extension).
     pub faults: Vec<String>,
-    /// What the run's sinks beyond the log report, by name (extension): `live`, the live
-    /// view's ticks sent and dropped and the client commands it routed.
-    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    /// What the run's sinks beyond the log report, each as one more top-level key (extension):
+    /// `live`, the live view's ticks sent and dropped and the client commands it routed.
+    #[serde(flatten)]
     pub sinks: std::collections::BTreeMap<String, serde_json::Value>,
 }
 

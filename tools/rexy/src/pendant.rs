@@ -104,6 +104,8 @@ struct JogStatus {
     i_status: Option<i64>,
     factor: Option<f64>,
     q: Vec<f64>,
+    /// The newest message, not decoded yet.
+    latest: Vec<u8>,
 }
 
 struct Pendant {
@@ -173,7 +175,9 @@ impl Pendant {
                 if let Ok(Event::Key(k)) = event::read()
                     && !self.key(k)
                 {
-                    self.stop_motion()?;
+                    if self.moving {
+                        self.stop_motion()?;
+                    }
                     return Ok(());
                 }
             }
@@ -191,8 +195,10 @@ impl Pendant {
                     self.stop_motion()?;
                 }
             }
-            // Network: everything that arrived (the read times out after a few ms).
-            loop {
+            // Network: what arrived, for at most a few milliseconds (the JOG channel alone brings
+            // a message every tick; the keys must not wait for it to pause).
+            let net = Instant::now();
+            while net.elapsed() < Duration::from_millis(10) {
                 match self.ws.read() {
                     Ok(msg) => self.server_message(&msg)?,
                     Err(tungstenite::Error::Io(e))
@@ -297,22 +303,34 @@ impl Pendant {
                 }
             }
             ServerMessage::MessageData(d) if d.subscription_id == SUBSCRIPTION_ID => {
-                if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&d.data) {
-                    self.jog.i_status = v.get("iStatus").and_then(|x| x.as_i64());
-                    self.jog.factor = v.get("factor").and_then(|x| x.as_f64());
-                    self.jog.q = v
-                        .get("Q")
-                        .and_then(|x| x.as_array())
-                        .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
-                        .unwrap_or_default();
-                }
+                // A message every tick: keep the newest, decode it when the line is drawn.
+                self.jog.latest.clear();
+                self.jog.latest.extend_from_slice(&d.data);
             }
             _ => {}
         }
         Ok(())
     }
 
-    fn draw(&self) {
+    /// Decodes the newest JOG message into the status.
+    fn decode_jog(&mut self) {
+        if self.jog.latest.is_empty() {
+            return;
+        }
+        if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&self.jog.latest) {
+            self.jog.i_status = v.get("iStatus").and_then(|x| x.as_i64());
+            self.jog.factor = v.get("factor").and_then(|x| x.as_f64());
+            self.jog.q = v
+                .get("Q")
+                .and_then(|x| x.as_array())
+                .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
+                .unwrap_or_default();
+        }
+        self.jog.latest.clear();
+    }
+
+    fn draw(&mut self) {
+        self.decode_jog();
         const AXES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
         let motion = match self.held {
             Some((axis, sign, _)) => {

@@ -15,8 +15,9 @@ if ! /usr/bin/python3 -c "import PyKDL, pytest" 2>/dev/null; then
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq python3-pykdl python3-pytest >/dev/null
 fi
-# The independent MCAP reader (for the python3 on PATH).
-python3 -m pip install -q --disable-pip-version-check mcap jsonschema pytest
+# The independent MCAP reader, and websockets, the independent Foxglove WebSocket client of
+# tests/live (for the python3 on PATH).
+python3 -m pip install -q --disable-pip-version-check mcap jsonschema pytest websockets
 
 cargo build -p rexy
 export REXY_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/rexy"
@@ -24,3 +25,4 @@ cargo test --workspace
 
 if [ -d tests/kdl ]; then tests/kdl/run.sh; fi
 if [ -d tests/log ]; then python3 -m pytest -q -p no:cacheprovider tests/log; fi
+if [ -d tests/live ]; then python3 -m pytest -q -p no:cacheprovider tests/live; fi

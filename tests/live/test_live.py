@@ -25,7 +25,8 @@ from websockets.sync.client import connect
 ROOT = Path(__file__).resolve().parents[2]
 REXY = os.environ.get("REXY_BIN", str(ROOT / "target" / "debug" / "rexy"))
 DIAGRAM = ROOT / "diagrams" / "teleop_iiwa.toml"
-SUBPROTOCOL = "foxglove.sdk.v1"
+# interface.md's name; the slow-client test uses the current name, foxglove.sdk.v1.
+SUBPROTOCOL = "foxglove.websocket.v1"
 JOG = "/jog/JOG_iiwa"
 TELEOP = "/jog/TELEOP"
 TIMEOUT_S = 0.25  # TELEOP's timeout in the diagram
@@ -46,11 +47,13 @@ def start_run(port, duration, log, stats):
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def connect_live(port, **kw):
+def connect_live(port, subprotocol=SUBPROTOCOL, **kw):
     deadline = time.time() + 20
     while True:
         try:
-            return connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], open_timeout=5, **kw)
+            ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[subprotocol], open_timeout=5, **kw)
+            assert ws.subprotocol == subprotocol
+            return ws
         except (OSError, TimeoutError):
             if time.time() > deadline:
                 raise
@@ -254,7 +257,7 @@ def test_a_client_that_stops_reading_costs_the_task_nothing(tmp_path):
     # the socket once its small queue is full: the server's sends then back up).
     port = free_port()
     run = start_run(port, 3, tmp_path / "b.mcap", tmp_path / "b.json")
-    ws = connect_live(port, max_queue=2)
+    ws = connect_live(port, subprotocol="foxglove.sdk.v1", max_queue=2)
     _, channels = read_control(ws, 0.3)
     subscribe(ws, channels, sorted(channels))
     _, err = run.communicate(timeout=60)

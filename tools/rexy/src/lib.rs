@@ -84,6 +84,7 @@ macro_rules! out {
 
 mod diagram_cmds;
 pub mod live;
+mod live_alias;
 mod pendant;
 pub mod registry;
 mod replay;

@@ -1,7 +1,9 @@
 //! `rexy run --live`: the run served over the Foxglove WebSocket protocol while it happens, by
 //! the `foxglove` crate's server (no protocol code of ours on the server side).
 //!
-//! [`LiveServer`] binds the address before the run (a taken port is bad input) and routes what
+//! [`LiveServer`] binds the address before the run (a taken port is bad input), serves it
+//! through a front that also accepts the subprotocol name `foxglove.websocket.v1`
+//! (`live_alias`: the crate only knows `foxglove.sdk.v1`, its new name), and routes what
 //! clients publish (capability `clientPublish`, encoding `json`) to the run's
 //! [`ClientInputs`] hub, from which `TELEOP` blocks receive their commands. [`LiveRecorder`] is
 //! a second sink of the run beside the MCAP log: the executive hands it the same
@@ -92,6 +94,8 @@ impl ServerListener for Listener {
 /// The running WebSocket server of a live run.
 pub struct LiveServer {
     ctx: Arc<Context>,
+    /// Stops the subprotocol front.
+    front_stop: Arc<std::sync::atomic::AtomicBool>,
     handle: Option<foxglove::WebSocketServerHandle>,
     pub host: String,
     pub port: u16,
@@ -105,21 +109,29 @@ impl LiveServer {
     /// Binds `addr` (`HOST:PORT`) and starts serving; clients' publications go to `hub`.
     pub fn start(addr: &str, hub: Arc<ClientInputs>) -> anyhow::Result<LiveServer> {
         let (host, port) = parse_addr(addr)?;
+        // The address clients connect to is the subprotocol front's (live_alias); the crate's
+        // server listens on a loopback port of its own behind it.
+        let front = std::net::TcpListener::bind((host.as_str(), port))
+            .map_err(|e| invalid(format!("--live {addr}: cannot serve there: {e}")))?;
+        let port = front.local_addr().map_err(|e| invalid(format!("--live {addr}: {e}")))?.port();
         let ctx = Context::new();
         let counters = Arc::new(LiveCounters::default());
         let listener = Arc::new(Listener { hub: hub.clone(), counters: counters.clone() });
         let handle = WebSocketServer::new()
             .name(concat!("rexy ", env!("CARGO_PKG_VERSION")))
-            .bind(host.clone(), port)
+            .bind("127.0.0.1", 0)
             .context(&ctx)
             .capabilities([Capability::ClientPublish])
             .supported_encodings(["json"])
             .message_backlog_size(CLIENT_BACKLOG)
             .listener(listener)
             .start_blocking()
+            .map_err(|e| invalid(format!("--live {addr}: cannot start the server: {e}")))?;
+        let backend = std::net::SocketAddr::from(([127, 0, 0, 1], handle.port()));
+        let front_stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        crate::live_alias::serve(front, backend, front_stop.clone())
             .map_err(|e| invalid(format!("--live {addr}: cannot serve there: {e}")))?;
-        let port = handle.port();
-        Ok(LiveServer { ctx, handle: Some(handle), host, port, counters, hub, samples: Arc::default() })
+        Ok(LiveServer { front_stop, ctx, handle: Some(handle), host, port, counters, hub, samples: Arc::default() })
     }
 
     /// The run's live sink.
@@ -157,6 +169,7 @@ impl LiveServer {
 
     /// Stops serving (clients are disconnected).
     pub fn stop(mut self) {
+        self.front_stop.store(true, Ordering::Relaxed);
         if let Some(h) = self.handle.take() {
             let _ = h.stop();
         }

@@ -93,6 +93,8 @@ fn recorded(name: &str) -> (PathBuf, PathBuf) {
         sim: true,
         duration_ns: Some(1_500_000_000),
         realtime: false,
+        allow_cpu_idle: false,
+        live: None,
         log: Some(log.clone()),
         stop: None,
     };

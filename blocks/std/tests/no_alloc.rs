@@ -1,6 +1,7 @@
 //! No block of the library allocates in `step` or `update`: every registered block type is
 //! built from the registry and stepped for a few hundred ticks with changing inputs (resets,
-//! RUN on and off, flags toggling) under a counting global allocator.
+//! RUN on and off, flags toggling) under a counting global allocator; and TELEOP's `step`
+//! allocates nothing while another thread delivers twists through the client-input hub.
 
 use rexy_runtime::block::{FileSource, Io, params_with_defaults};
 use rexy_runtime::{InitCtx, ParamValue as P, Registry, StepCtx, Value};
@@ -128,4 +129,41 @@ fn no_block_allocates_in_step_or_update() {
         "blocks that allocated in step/update (type, parameters, allocations): {offenders:?}"
     );
     assert!(report.len() > rexy_std::BLOCK_TYPES.len());
+}
+
+#[test]
+fn teleop_allocates_nothing_while_another_thread_delivers() {
+    use rexy_runtime::Block;
+    use rexy_runtime::external::ClientInputs;
+    use rexy_std::teleop::Teleop;
+    let hub = std::sync::Arc::new(ClientInputs::new());
+    let params = params_with_defaults(Teleop::spec(), &[("timeout", P::Real(0.01))]);
+    let mut ctx = InitCtx::new("TELEOP", Teleop::spec(), 0.001, &params, Path::new("."), &Mem).with_inputs(Some(&hub));
+    let mut block = Teleop::init(&mut ctx).unwrap();
+    let (_, outs) = ctx.port_types().unwrap();
+    let mut signals: Vec<Value> = outs.into_iter().map(Value::zero).collect();
+    let network = {
+        let hub = hub.clone();
+        std::thread::spawn(move || {
+            for i in 0..2000 {
+                hub.deliver("/teleop", format!(r#"{{"linear":{{"x":{}}}}}"#, i as f64 * 1e-3).as_bytes());
+                std::thread::yield_now();
+            }
+        })
+    };
+    let (mut enabled, mut k, mut count) = (0, 0, 0);
+    while !network.is_finished() || k < 20_000 {
+        k += 1;
+        let sctx = StepCtx { tick: k, t_ns: k * 1_000_000, period_s: 0.001 };
+        COUNT.with(|c| c.set(0));
+        ARMED.with(|a| a.set(true));
+        block.step(&sctx, &mut Io::new(&mut signals, 0, 3, &[]));
+        ARMED.with(|a| a.set(false));
+        count += COUNT.with(Cell::get);
+        enabled += usize::from(signals[1].as_bool());
+        std::thread::yield_now();
+    }
+    network.join().unwrap();
+    assert!(enabled > 0, "no delivery reached the block");
+    assert_eq!(count, 0, "TELEOP's step allocated");
 }

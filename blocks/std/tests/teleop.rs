@@ -1,40 +1,13 @@
 //! TELEOP from outside: twists delivered through the client-input hub (as the live server's
 //! network thread does) become `dX`, `ENABLE` and `age` tick by tick; a command not refreshed
-//! within `timeout` ends; without a hub nothing arrives; and `step` neither allocates nor frees
-//! (counting allocator, armed on the stepping thread only) while another thread delivers.
+//! within `timeout` ends; without a hub nothing arrives. (That its `step` allocates nothing
+//! while another thread delivers is in tests/no_alloc.rs.)
 
 use rexy_runtime::block::{DiskFiles, Io, params_with_defaults};
 use rexy_runtime::external::ClientInputs;
 use rexy_runtime::{Block, InitCtx, ParamValue as P, SignalType, StepCtx, Value};
 use rexy_std::teleop::{AGE_NEVER, Teleop};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::Path;
-
-struct Counting;
-
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if ARMED.with(Cell::get) {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        if ARMED.with(Cell::get) {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 /// The block (on `hub`, if any) and its three outputs.
 fn teleop(hub: Option<&ClientInputs>, timeout: f64) -> (Teleop, Vec<Value>) {
@@ -80,33 +53,4 @@ fn without_a_live_connection_teleop_outputs_zeros_and_enable_false() {
     for k in 0..100 {
         assert_eq!(step(&mut b, &mut s, k), (vec![0.0; 6], false, AGE_NEVER));
     }
-}
-
-#[test]
-fn step_never_allocates_or_frees_while_another_thread_delivers() {
-    let hub = std::sync::Arc::new(ClientInputs::new());
-    let (mut b, mut s) = teleop(Some(&hub), 0.01);
-    let network = {
-        let hub = hub.clone();
-        std::thread::spawn(move || {
-            for i in 0..2000 {
-                hub.deliver("/teleop", format!(r#"{{"linear":{{"x":{}}}}}"#, i as f64 * 1e-3).as_bytes());
-                std::thread::yield_now();
-            }
-        })
-    };
-    let mut enabled = 0;
-    let mut k = 0;
-    while !network.is_finished() || k < 20_000 {
-        k += 1;
-        ARMED.with(|a| a.set(true));
-        let ctx = StepCtx { tick: k, t_ns: k * 1_000_000, period_s: 0.001 };
-        b.step(&ctx, &mut Io::new(&mut s, 0, 3, &[]));
-        ARMED.with(|a| a.set(false));
-        enabled += usize::from(s[1].as_bool());
-        std::thread::yield_now();
-    }
-    network.join().unwrap();
-    assert!(enabled > 0, "no delivery reached the block");
-    assert_eq!(COUNT.with(Cell::get), 0, "TELEOP's step allocated or freed");
 }

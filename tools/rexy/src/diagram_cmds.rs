@@ -235,12 +235,13 @@ pub fn describe(plan: &Plan) -> String {
     for t in &plan.tasks {
         let _ = writeln!(
             s,
-            "\ntask {}: period {} (factor {}), priority {}, offset {}",
+            "\ntask {}: period {} (factor {}), priority {}, offset {}{}",
             t.name,
             ms(t.period_ns),
             t.factor,
             t.priority,
-            ms(t.offset_ns)
+            ms(t.offset_ns),
+            t.cpu.map(|c| format!(", cpu {c}")).unwrap_or_default()
         );
         // Which block and port writes each slot.
         let owner = |slot: usize| {

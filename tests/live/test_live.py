@@ -253,16 +253,37 @@ def test_a_client_that_stops_reading_costs_the_task_nothing(tmp_path):
     _, err = run.communicate(timeout=60)
     assert run.returncode == 0, err
     base_p99, _ = lateness(json.loads((tmp_path / "a.json").read_text()))
-    # A client that subscribes to everything and never reads again (websockets stops reading
-    # the socket once its small queue is full: the server's sends then back up).
+    # A client that subscribes to everything and never reads again: a small socket receive
+    # buffer, and websockets stops reading the socket once its small queue is full, so the
+    # server's sends back up well within the run (6 s of every channel: about 10 MB).
     port = free_port()
-    run = start_run(port, 3, tmp_path / "b.mcap", tmp_path / "b.json")
-    ws = connect_live(port, subprotocol="foxglove.sdk.v1", max_queue=2)
+    run = start_run(port, 6, tmp_path / "b.mcap", tmp_path / "b.json")
+    deadline = time.time() + 20
+    while True:
+        sock = socket.socket()
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        try:
+            sock.connect(("127.0.0.1", port))
+            break
+        except OSError:
+            sock.close()
+            assert time.time() < deadline, "the live view never served"
+            time.sleep(0.05)
+    ws = connect(f"ws://127.0.0.1:{port}", sock=sock, subprotocols=["foxglove.sdk.v1"], max_queue=2)
     _, channels = read_control(ws, 0.3)
-    subscribe(ws, channels, sorted(channels))
+    subs = subscribe(ws, channels, sorted(channels))
     _, err = run.communicate(timeout=60)
-    ws.close()
     assert run.returncode == 0, err
+    # Only now does the client read what reached it.
+    got = []
+    while True:
+        try:
+            m = ws.recv(timeout=2)
+        except Exception:
+            break  # the run's end closed the connection
+        if isinstance(m, bytes):
+            got.append(parse_data(m))
+    ws.close()
     stats = json.loads((tmp_path / "b.json").read_text())
     p99, ticks = lateness(stats)
     assert p99 <= max(5 * base_p99, base_p99 + 1_000_000), (p99, base_p99)
@@ -270,6 +291,12 @@ def test_a_client_that_stops_reading_costs_the_task_nothing(tmp_path):
     msgs, _, _ = read_log(tmp_path / "b.mcap")
     assert len(msgs[JOG]) == ticks and len(msgs["/rexy/jog/timing"]) == ticks
     assert all(json.loads(d)["dropped"] == 0 for _, d in msgs["/rexy/jog/timing"][-1:])
+    # The client really was too slow: the server shed most of the run for it, and what it did
+    # deliver is the log's messages, unaltered.
+    jog_got = [(t, d) for sub, t, d in got if subs[sub] == JOG]
+    assert 0 < len(jog_got) < 0.8 * ticks, (len(jog_got), ticks)
+    by_time = dict(msgs[JOG])
+    assert all(by_time[t] == d for t, d in jog_got)
 
 
 def test_the_pendant_jogs_a_live_run_from_the_keyboard(tmp_path):

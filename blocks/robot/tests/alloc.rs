@@ -6,26 +6,32 @@ mod common;
 use rexy_runtime::testing::Harness;
 use rexy_runtime::{ParamValue, Value};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-static COUNTING: AtomicBool = AtomicBool::new(false);
+// Per thread: only the stepping thread's allocations count (the test harness's other threads
+// may allocate at any time).
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn note_alloc() {
+    if COUNTING.with(Cell::get) {
+        ALLOCS.with(|a| a.set(a.get() + 1));
+    }
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        note_alloc();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        note_alloc();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -52,11 +58,11 @@ fn count(h: &mut Harness, n: usize, mut between: impl FnMut(&mut Harness, usize)
     let mut total = 0;
     for i in 0..n {
         between(h, i); // setting inputs may allocate (it is the test's, not the block's)
-        ALLOCS.store(0, Ordering::Relaxed);
-        COUNTING.store(true, Ordering::Relaxed);
+        ALLOCS.with(|a| a.set(0));
+        COUNTING.with(|c| c.set(true));
         h.step();
-        COUNTING.store(false, Ordering::Relaxed);
-        total += ALLOCS.load(Ordering::Relaxed);
+        COUNTING.with(|c| c.set(false));
+        total += ALLOCS.with(Cell::get);
     }
     total
 }

@@ -47,7 +47,6 @@
 //! output (REXYGEN's `iE` convention), not by panicking; the executive contains a panic (the
 //! block is stopped and the fault reported), but a panic is a bug.
 
-use crate::error::Location;
 use crate::external::{ClientInputs, Subscription};
 use crate::param::ParamValue;
 use crate::signal::{SignalType, Value};

@@ -118,7 +118,7 @@ impl Loader<'_> {
         let dir = self.path.parent().unwrap_or(Path::new("."));
         for p in plugins {
             let name = p.get_ref();
-            let path = self.files.plugin_path(name, &dir.join(name));
+            let path = self.env.files.plugin_path(name, &dir.join(name));
             registry.load_plugin(&path, name, true).map_err(|e| self.err(p.span(), format!("plugin `{name}`: {e}")))?;
         }
         Loader { registry: &registry, ..*self }.load_parsed(file)

@@ -101,6 +101,9 @@ pub struct InitCtx<'a> {
     loaded: Vec<LoadedFile>,
     pub(crate) input_types: Vec<Option<SignalType>>,
     pub(crate) output_types: Vec<Option<SignalType>>,
+    /// Per input: is a link connected to it? `None` when unknown (a block built by hand, where
+    /// every input can be set).
+    connected: Option<Vec<bool>>,
 }
 
 impl<'a> InitCtx<'a> {
@@ -130,6 +133,22 @@ impl<'a> InitCtx<'a> {
             loaded: Vec::new(),
             input_types: spec.inputs.iter().map(scalar).collect(),
             output_types: spec.outputs.iter().map(scalar).collect(),
+            connected: None,
+        }
+    }
+
+    /// Tells `init` which inputs the diagram connects (the loader calls this).
+    pub fn with_connected(mut self, connected: Vec<bool>) -> Self {
+        self.connected = Some(connected);
+        self
+    }
+
+    /// Is input `port` connected by a link? True where the loader did not say (a block built
+    /// by hand, as in tests, can have every input set).
+    pub fn is_connected<T: PortType>(&self, port: In<T>) -> bool {
+        match &self.connected {
+            Some(c) => c.get(port.index()).copied().unwrap_or(true),
+            None => true,
         }
     }
 
@@ -490,5 +509,23 @@ pub trait Block: Send + 'static {
     /// plugin's panic message). Called off the real-time path, once a fault is reported.
     fn fault(&self) -> Option<String> {
         None
+    }
+}
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    crate::ports! {
+        inputs INPUTS { A: Real = PortSpec::real("a", ""), B: Real = PortSpec::real("b", "") }
+    }
+    static SPEC: BlockSpec = BlockSpec { name: "T", summary: "", doc: "", inputs: INPUTS, outputs: &[], params: &[] };
+
+    #[test]
+    fn is_connected_says_what_the_loader_said_and_true_when_unknown() {
+        let params = BTreeMap::new();
+        let ctx = InitCtx::new("t", &SPEC, 0.001, &params, Path::new("."), &DiskFiles);
+        assert!(ctx.is_connected(A) && ctx.is_connected(B), "unknown: every input may be set");
+        let ctx = ctx.with_connected(vec![true, false]);
+        assert!(ctx.is_connected(A) && !ctx.is_connected(B));
     }
 }

@@ -2,8 +2,9 @@
 //! docs/writing-blocks.md says), its own harness tests run, and its diagrams run in `--sim`
 //! with the results read back from the log:
 //! - `laser_spot`: the LASERSPOT block's `P` makes JOG jog exactly as JOG's built-in
-//!   `laserPlane` frame (same `Q` to 1e-12); on its own, one tick behind, the spot follows the
-//!   same square within a fraction of a millimetre;
+//!   `laserPlane` frame (same `Q` to 1e-12), along the path the example's script gives (the test
+//!   integrates the script); on its own, one tick behind, the spot follows the same path within a
+//!   fraction of a millimetre;
 //! - `tool_level`: the TOOLLEVEL objective, in critFcn's slot over the hand-off, levels the
 //!   laser (tilt from the logged pose, with and without the objective) without moving the spot
 //!   off its path; its gradient equals central differences of the objective computed from
@@ -32,6 +33,37 @@ fn example(name: &str) -> PathBuf {
 fn run(diagram: &Path, seconds: &str, log: &Path) {
     let out = rexy(&["run", diagram.to_str().unwrap(), "--sim", "--duration", seconds, "--log", log.to_str().unwrap()]);
     assert!(out.status.success(), "{}: {}", diagram.display(), text(&out.stderr));
+}
+
+/// The spot's displacement on the wall (plane x, plane y) the jog script `square_script.csv`
+/// next to `diagram` asks for by time `t`: its velocities integrated, linearly interpolated as
+/// the diagrams' CSVPLAY does (`interp = "linear"`), with ENABLE on throughout.
+fn script_path(diagram: &Path, t: f64) -> [f64; 2] {
+    let text = std::fs::read_to_string(diagram.with_file_name("square_script.csv")).unwrap();
+    let rows: Vec<[f64; 4]> = text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("t,") && !l.trim().is_empty())
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.trim().parse().unwrap()).collect();
+            [v[0], v[1], v[2], v[3]]
+        })
+        .collect();
+    assert!(rows.iter().all(|r| r[3] == 1.0), "the script keeps ENABLE on");
+    let mut d = [0.0; 2];
+    for w in rows.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if a[0] >= t {
+            break;
+        }
+        // Trapezoid over [a.t, min(b.t, t)] of the linear interpolation.
+        let e = b[0].min(t);
+        let f = (e - a[0]) / (b[0] - a[0]);
+        for k in 0..2 {
+            let ve = a[k + 1] + f * (b[k + 1] - a[k + 1]);
+            d[k] += 0.5 * (a[k + 1] + ve) * (e - a[0]);
+        }
+    }
+    d
 }
 
 fn floats(v: &serde_json::Value) -> Vec<f64> {
@@ -71,18 +103,32 @@ fn laser_spot_plugin_jogs_as_the_built_in_frame_to_1e_12() {
         assert!((worst) < 1e-12, "Q differs by {worst} at {t} ns");
     }
     assert!(spot.iter().all(|(_, m)| m["iE"] == 0), "P was defined throughout");
-    // The jog really moved: the spot went round the 6 cm square of the script.
-    let (first, mid) = (spot_on_wall(&pose(&builtin[0].1)), spot_on_wall(&pose(&builtin[3000].1)));
-    assert!((mid[0] - first[0] - 0.058).abs() < 1e-3 && (mid[1] - first[1]).abs() < 1e-3, "{first:?} -> {mid:?}");
+    // The jog really moved, along the script's path (integrated from the script itself): the
+    // spot's displacement from the first tick, every 0.5 s, within 1 mm of it.
+    let diagram = dir.join("jog_compare.toml");
+    let first = spot_on_wall(&pose(&builtin[0].1));
+    let (mut off_path, mut travel): (f64, f64) = (0.0, 0.0);
+    for k in (500..13_000).step_by(500) {
+        let p = spot_on_wall(&pose(&builtin[k].1));
+        // Message k is the tick at t = k Ts; its pose is after that tick's step.
+        let want = script_path(&diagram, (k + 1) as f64 * 1e-3);
+        let got = [p[0] - first[0], p[1] - first[1]];
+        off_path = off_path.max((got[0] - want[0]).hypot(got[1] - want[1]));
+        travel = travel.max(want[0].hypot(want[1]));
+    }
+    assert!(travel > 0.03, "the script moves the spot: {travel} m at most");
+    assert!(off_path < 1e-3, "the spot is {off_path} m off the script's path");
     // The plugin's own spot output is the spot the test computes from the pose.
     let s = floats(&spot[3000].1["spot"]);
     let w = spot_on_wall(&pose(&builtin[3000].1));
     assert!((-s[1] - w[0]).abs() < 1e-12 && (s[2] - w[1]).abs() < 1e-12);
-    eprintln!("laser_spot: largest |Q_plugin - Q_builtin| over 13000 ticks = {worst:e}");
+    eprintln!(
+        "laser_spot: largest |Q_plugin - Q_builtin| over 13000 ticks = {worst:e}; spot within {off_path:e} m of the script's path (up to {travel:.4} m from the start)"
+    );
 }
 
 #[test]
-fn laser_spot_plugin_alone_one_tick_behind_follows_the_same_square() {
+fn laser_spot_plugin_alone_one_tick_behind_follows_the_same_path() {
     let dir = example("laser_spot");
     let tmp = tempfile::tempdir().unwrap();
     let (alone, compare) = (tmp.path().join("alone.mcap"), tmp.path().join("compare.mcap"));
@@ -130,6 +176,7 @@ fn tool_level_objective_levels_the_laser_and_its_gradient_is_right() {
         &off,
         text.replace("gain = 1.0 }", "gain = 0.0 }")
             .replace("../../../", "../../../../")
+            .replace("\"square_script.csv\"", "\"../square_script.csv\"")
             .replace("\"target/release/", "\"release/"),
     )
     .unwrap();

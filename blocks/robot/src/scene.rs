@@ -1,12 +1,14 @@
 //! Scene extensions: JOG's recorded outputs (`Q`, `DHpar`, `baseEndEffComp`) become the
-//! robot's frames (`world` -> `base` -> `joint_1` ... `joint_n` -> `tool`); critFcn's
-//! `obstacles` output becomes cylinders in `world`. They run on the logger's thread.
+//! robot's frames (`world` -> `base` -> `joint_1` ... `joint_n` -> `tool`) and the robot drawn
+//! in them (links, joint axes, tool: [`robot_geometry`]); critFcn's `obstacles` output becomes
+//! cylinders in `world`. They run on the logger's thread; the recorder names the frames per
+//! block (`{task}/{block}/joint_1`), `world` being the one shared display frame.
 
 use crate::kin::{AnyKin, Frame};
 use crate::model::{Compensation, DhRow, JointType, Pose, Robot};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use rexy_runtime::Value;
-use rexy_runtime::scene::SceneItem;
+use rexy_runtime::scene::{DISPLAY_FRAME, Pose as ScenePose, SceneItem, Shape};
 
 /// Height drawn for the (infinite) obstacle cylinders, m.
 pub const CYLINDER_HEIGHT: f64 = 4.0;
@@ -42,7 +44,159 @@ pub fn robot_from_tables(dh: &nalgebra::DMatrix<f64>, comp: &nalgebra::DMatrix<f
     Some(Robot { dh: rows, comp: Compensation { base: pose(0), end_eff: pose(1) }, limits: None })
 }
 
-/// JOG's scene: `world -> base -> joint_1 -> ... -> joint_n -> tool`, each frame in its parent.
+/// Link radius per metre of the robot's characteristic length.
+pub const RADIUS_PER_LENGTH: f64 = 1.0 / 50.0;
+/// The shortest characteristic length the sizes are derived from, m.
+pub const MIN_LENGTH: f64 = 0.1;
+
+const LINK_COLOR: [f64; 4] = [0.72, 0.75, 0.80, 1.0];
+const REVOLUTE_COLOR: [f64; 4] = [1.0, 0.55, 0.1, 1.0];
+const PRISMATIC_COLOR: [f64; 4] = [0.6, 0.35, 0.9, 1.0];
+const AXIS_COLOR: [f64; 4] = [0.15, 0.35, 1.0, 1.0];
+const BASE_COLOR: [f64; 4] = [0.35, 0.35, 0.38, 1.0];
+const TOOL_COLOR: [f64; 4] = [0.2, 0.8, 0.3, 1.0];
+
+/// The robot's characteristic length, m: the sum of its DH lengths `|a| + |d|` (prismatic
+/// joints at q = 0) and of the tool offset, at least [`MIN_LENGTH`]. Every drawn size is a
+/// multiple of the link radius `r` = this × [`RADIUS_PER_LENGTH`].
+pub fn characteristic_length(robot: &Robot) -> f64 {
+    let links: f64 = robot.dh.iter().map(|r| r.a.abs() + r.d.abs()).sum();
+    let tool = Vector3::from(robot.comp.end_eff.xyz).norm();
+    (links + tool).max(MIN_LENGTH)
+}
+
+/// The orientation taking z onto `v` (any when `v` is zero).
+fn z_onto(v: &Vector3<f64>) -> [f64; 4] {
+    let q = UnitQuaternion::rotation_between(&Vector3::z(), v)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+    [q.i, q.j, q.k, q.w]
+}
+
+/// The orientation taking x onto `v` (an arrow's direction).
+fn x_onto(v: &Vector3<f64>) -> [f64; 4] {
+    let q = UnitQuaternion::rotation_between(&Vector3::x(), v)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI));
+    [q.i, q.j, q.k, q.w]
+}
+
+/// A rod of radius `r` from `p0` to `p1` (nothing when they coincide).
+fn rod(p0: Vector3<f64>, p1: Vector3<f64>, r: f64, color: [f64; 4], out: &mut Vec<Shape>) {
+    let v = p1 - p0;
+    let len = v.norm();
+    if len <= 1e-9 {
+        return;
+    }
+    let c = (p0 + p1) / 2.0;
+    out.push(Shape::Cylinder {
+        pose: ScenePose { position: [c.x, c.y, c.z], orientation: z_onto(&v) },
+        size: [2.0 * r, 2.0 * r, len],
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color,
+    });
+}
+
+/// An arrow of length `len` from `from` along `dir`.
+fn arrow(from: [f64; 3], dir: Vector3<f64>, len: f64, r: f64, color: [f64; 4]) -> Shape {
+    Shape::Arrow {
+        pose: ScenePose { position: from, orientation: x_onto(&dir) },
+        shaft_length: len - 2.0 * r,
+        shaft_diameter: r / 2.0,
+        head_length: 2.0 * r,
+        head_diameter: 1.5 * r,
+        color,
+    }
+}
+
+/// A joint at the origin of the frame whose z is its axis: a housing (a cylinder for a
+/// revolute joint, a box for a prismatic one) and an arrow along +z through it.
+fn joint_shapes(kind: JointType, r: f64, out: &mut Vec<Shape>) {
+    let pose = ScenePose::at([0.0; 3]);
+    out.push(match kind {
+        JointType::Revolute => Shape::Cylinder {
+            pose,
+            size: [4.0 * r, 4.0 * r, 4.0 * r],
+            bottom_scale: 1.0,
+            top_scale: 1.0,
+            color: REVOLUTE_COLOR,
+        },
+        JointType::Prismatic => Shape::Cube { pose, size: [3.0 * r, 3.0 * r, 4.0 * r], color: PRISMATIC_COLOR },
+    });
+    out.push(arrow([0.0, 0.0, -4.0 * r], Vector3::z(), 10.0 * r, r, AXIS_COLOR));
+}
+
+fn entity(id: String, frame: String, shapes: Vec<Shape>) -> SceneItem {
+    SceneItem::Entity { id, frame, shapes }
+}
+
+/// The robot's geometry, attached to its frames (names local to the block, as [`jog_scene`]
+/// names them), from the DH table and compensation only:
+/// - `base` in `base`: a base plate (diameter 6r, thickness r, under the origin) and joint 1;
+/// - `link_i` in `joint_i` (i = 1..n): link i as rods of radius r along DH's two offsets,
+///   from the origin of frame i-1 along its z by `d` (with q for a prismatic joint), then
+///   along x_i by `a` to the origin of frame i; and joint i+1 at that origin;
+/// - `tool` in `tool`: a rod from the last joint frame's origin to the tool's, a cone (length
+///   4r) pointing along the tool's z to its origin, and the tool's axes as arrows (6r: x
+///   red, y green, z blue).
+///
+/// A joint is drawn at the origin of the frame whose z is its axis: a housing (revolute: a
+/// cylinder, diameter and length 4r; prismatic: a 3r x 3r x 4r box) and an arrow along +z
+/// (10r). In frame i, the origin of frame i-1 is at `(-a, -d sin alpha, -d cos alpha)`: only
+/// a prismatic joint's link changes with q, so only it is written again as the robot moves.
+pub fn robot_geometry(robot: &Robot, q: &[f64], out: &mut Vec<SceneItem>) {
+    let r = characteristic_length(robot) * RADIUS_PER_LENGTH;
+    let mut base = Vec::new();
+    base.push(Shape::Cylinder {
+        pose: ScenePose::at([0.0, 0.0, -r / 2.0]),
+        size: [6.0 * r, 6.0 * r, r],
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color: BASE_COLOR,
+    });
+    if let Some(j) = robot.dh.first() {
+        joint_shapes(j.kind, r, &mut base);
+    }
+    out.push(entity("base".into(), "base".into(), base));
+    for (i, row) in robot.dh.iter().enumerate() {
+        let d = match row.kind {
+            JointType::Revolute => row.d,
+            JointType::Prismatic => row.d + q.get(i).copied().unwrap_or(0.0),
+        };
+        let (sa, ca) = row.alpha.sin_cos();
+        let origin_prev = Vector3::new(-row.a, -d * sa, -d * ca);
+        let elbow = Vector3::new(-row.a, 0.0, 0.0);
+        let mut shapes = Vec::new();
+        rod(origin_prev, elbow, r, LINK_COLOR, &mut shapes);
+        rod(elbow, Vector3::zeros(), r, LINK_COLOR, &mut shapes);
+        if let Some(next) = robot.dh.get(i + 1) {
+            joint_shapes(next.kind, r, &mut shapes);
+        }
+        out.push(entity(format!("link_{}", i + 1), format!("joint_{}", i + 1), shapes));
+    }
+    let ee = &robot.comp.end_eff;
+    let last_origin = -(ee.rotation().transpose() * ee.translation());
+    let mut tool = Vec::new();
+    rod(last_origin, Vector3::zeros(), r, LINK_COLOR, &mut tool);
+    tool.push(Shape::Cylinder {
+        pose: ScenePose::at([0.0, 0.0, -2.0 * r]),
+        size: [3.0 * r, 3.0 * r, 4.0 * r],
+        bottom_scale: 1.0,
+        top_scale: 0.0,
+        color: TOOL_COLOR,
+    });
+    for (axis, color) in [
+        (Vector3::x(), [1.0, 0.1, 0.1, 1.0]),
+        (Vector3::y(), [0.1, 0.85, 0.1, 1.0]),
+        (Vector3::z(), [0.15, 0.35, 1.0, 1.0]),
+    ] {
+        tool.push(arrow([0.0; 3], axis, 6.0 * r, r / 2.0, color));
+    }
+    out.push(entity("tool".into(), "tool".into(), tool));
+}
+
+/// JOG's scene: the frames `world -> base -> joint_1 -> ... -> joint_n -> tool`, each in its
+/// parent, and the robot drawn in them ([`robot_geometry`]). Names are local: the recorder
+/// qualifies them by the block (`jog/JOG/joint_1`), `world` excepted.
 pub fn jog_scene(_block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
     use crate::block::{COMP, DHPAR, Q};
     let (Some(Value::Vector(q)), Some(Value::Matrix(dh)), Some(Value::Matrix(comp))) =
@@ -62,13 +216,14 @@ pub fn jog_scene(_block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
         return;
     }
     let inv = |f: &Frame| Frame { r: f.r.transpose(), p: -(f.r.transpose() * f.p) };
-    out.push(frame_item("world", "base".into(), &frames[0]));
+    out.push(frame_item(DISPLAY_FRAME, "base".into(), &frames[0]));
     for i in 1..=n {
         let parent = if i == 1 { "base".to_string() } else { format!("joint_{}", i - 1) };
         out.push(frame_item(&parent, format!("joint_{i}"), &inv(&frames[i - 1]).mul(&frames[i])));
     }
     let last = if n == 0 { "base".to_string() } else { format!("joint_{n}") };
     out.push(frame_item(&last, "tool".into(), &inv(&frames[n]).mul(&frames[n + 1])));
+    robot_geometry(&robot, q.as_slice(), out);
 }
 
 /// critFcn's scene: one cylinder per `obstacles` row, in `world`.

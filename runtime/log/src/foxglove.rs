@@ -1,12 +1,13 @@
 //! Foxglove well-known messages: `foxglove.FrameTransform` for joint frames and
-//! `foxglove.SceneUpdate` for obstacle cylinders, encoded as JSON to the schemas vendored in
+//! `foxglove.SceneUpdate` for what is drawn in them (the robot's links, joint axes and tool,
+//! obstacle cylinders), encoded as JSON to the schemas vendored in
 //! `schemas/` (taken from foxglove-sdk's published JSON schemas).
 //!
 //! Those schemas allow no `null`: a scene item with a non-finite number is skipped (the
 //! block's own channel still carries the values, as `null`).
 
 use crate::json::{push_f64, push_str, push_time};
-use rexy_runtime::scene::SceneItem;
+use rexy_runtime::scene::{Pose, SceneItem, Shape};
 
 pub const FRAME_TRANSFORM_NAME: &str = "foxglove.FrameTransform";
 pub const FRAME_TRANSFORM_SCHEMA: &str = include_str!("../schemas/FrameTransform.json");
@@ -20,8 +21,15 @@ fn finite(xs: &[f64]) -> bool {
 /// Writes `{"k0":v0,"k1":v1,...}` (keys and values paired in order).
 fn push_object(buf: &mut Vec<u8>, keys: &[&str], values: &[f64]) {
     buf.push(b'{');
+    push_fields(buf, keys, values, false);
+    buf.push(b'}');
+}
+
+/// Writes `"k0":v0,"k1":v1...` inside an object being written; `after` a field: with a
+/// leading comma.
+fn push_fields(buf: &mut Vec<u8>, keys: &[&str], values: &[f64], after: bool) {
     for (i, (k, v)) in keys.iter().zip(values).enumerate() {
-        if i > 0 {
+        if after || i > 0 {
             buf.push(b',');
         }
         buf.push(b'"');
@@ -29,7 +37,6 @@ fn push_object(buf: &mut Vec<u8>, keys: &[&str], values: &[f64]) {
         buf.extend_from_slice(b"\":");
         push_f64(buf, *v);
     }
-    buf.push(b'}');
 }
 
 fn push_xyz(buf: &mut Vec<u8>, v: &[f64; 3]) {
@@ -62,48 +69,148 @@ pub fn frame_transform(buf: &mut Vec<u8>, t_ns: u64, item: &SceneItem) -> bool {
     true
 }
 
-/// Writes one `foxglove.SceneUpdate` with one entity per finite cylinder of `items` (other
-/// items ignored) into `buf` (cleared first). Returns the number of entities written.
-pub fn scene_update(buf: &mut Vec<u8>, t_ns: u64, items: &[SceneItem]) -> usize {
+fn push_color(buf: &mut Vec<u8>, c: &[f64; 4]) {
+    push_object(buf, &["r", "g", "b", "a"], c);
+}
+
+fn push_pose(buf: &mut Vec<u8>, p: &Pose) {
+    buf.extend_from_slice(b"{\"position\":");
+    push_xyz(buf, &p.position);
+    buf.extend_from_slice(b",\"orientation\":");
+    push_quat(buf, &p.orientation);
+    buf.push(b'}');
+}
+
+fn shape_finite(s: &Shape) -> bool {
+    match s {
+        Shape::Cylinder { pose, size, bottom_scale, top_scale, color } => {
+            finite(&pose.position)
+                && finite(&pose.orientation)
+                && finite(size)
+                && finite(&[*bottom_scale, *top_scale])
+                && finite(color)
+        }
+        Shape::Cube { pose, size, color } => {
+            finite(&pose.position) && finite(&pose.orientation) && finite(size) && finite(color)
+        }
+        Shape::Arrow { pose, shaft_length, shaft_diameter, head_length, head_diameter, color } => {
+            finite(&pose.position)
+                && finite(&pose.orientation)
+                && finite(&[*shaft_length, *shaft_diameter, *head_length, *head_diameter])
+                && finite(color)
+        }
+    }
+}
+
+/// Writes the shapes of one kind as a JSON array: `[{...},...]`.
+fn push_shapes(buf: &mut Vec<u8>, shapes: &[Shape], kind: fn(&Shape) -> bool) {
+    buf.push(b'[');
+    let mut first = true;
+    for s in shapes.iter().filter(|s| kind(s)) {
+        if !first {
+            buf.push(b',');
+        }
+        first = false;
+        match s {
+            Shape::Cylinder { pose, size, bottom_scale, top_scale, .. } => {
+                buf.extend_from_slice(b"{\"pose\":");
+                push_pose(buf, pose);
+                buf.extend_from_slice(b",\"size\":");
+                push_xyz(buf, size);
+                buf.extend_from_slice(b",\"bottom_scale\":");
+                push_f64(buf, *bottom_scale);
+                buf.extend_from_slice(b",\"top_scale\":");
+                push_f64(buf, *top_scale);
+            }
+            Shape::Cube { pose, size, .. } => {
+                buf.extend_from_slice(b"{\"pose\":");
+                push_pose(buf, pose);
+                buf.extend_from_slice(b",\"size\":");
+                push_xyz(buf, size);
+            }
+            Shape::Arrow { pose, shaft_length, shaft_diameter, head_length, head_diameter, .. } => {
+                buf.extend_from_slice(b"{\"pose\":");
+                push_pose(buf, pose);
+                push_fields(
+                    buf,
+                    &["shaft_length", "shaft_diameter", "head_length", "head_diameter"],
+                    &[*shaft_length, *shaft_diameter, *head_length, *head_diameter],
+                    true,
+                );
+            }
+        }
+        let (Shape::Cylinder { color, .. } | Shape::Cube { color, .. } | Shape::Arrow { color, .. }) = s;
+        buf.extend_from_slice(b",\"color\":");
+        push_color(buf, color);
+        buf.push(b'}');
+    }
+    buf.push(b']');
+}
+
+/// Writes one `foxglove.SceneEntity`.
+fn push_entity(buf: &mut Vec<u8>, t_ns: u64, id: &str, frame: &str, frame_locked: bool, shapes: &[Shape]) {
+    buf.extend_from_slice(b"{\"timestamp\":");
+    push_time(buf, t_ns);
+    buf.extend_from_slice(b",\"frame_id\":");
+    push_str(buf, frame);
+    buf.extend_from_slice(b",\"id\":");
+    push_str(buf, id);
+    buf.extend_from_slice(b",\"lifetime\":{\"sec\":0,\"nsec\":0},\"frame_locked\":");
+    buf.extend_from_slice(if frame_locked { b"true" } else { b"false" });
+    buf.extend_from_slice(b",\"metadata\":[],\"arrows\":");
+    push_shapes(buf, shapes, |s| matches!(s, Shape::Arrow { .. }));
+    buf.extend_from_slice(b",\"cubes\":");
+    push_shapes(buf, shapes, |s| matches!(s, Shape::Cube { .. }));
+    buf.extend_from_slice(b",\"spheres\":[],\"cylinders\":");
+    push_shapes(buf, shapes, |s| matches!(s, Shape::Cylinder { .. }));
+    buf.extend_from_slice(b",\"lines\":[],\"triangles\":[],\"texts\":[],\"models\":[]}");
+}
+
+/// Writes one `foxglove.SceneUpdate` into `buf` (cleared first): one entity per drawable item
+/// of `items` whose numbers are all finite (frames ignored): an [`SceneItem::Entity`]
+/// `frame_locked` to its frame, a [`SceneItem::Cylinder`] fixed where it is placed. Returns
+/// the number of entities written.
+pub fn scene_update<'a>(buf: &mut Vec<u8>, t_ns: u64, items: impl IntoIterator<Item = &'a SceneItem>) -> usize {
     buf.clear();
     buf.extend_from_slice(b"{\"deletions\":[],\"entities\":[");
     let mut n = 0;
     for item in items {
-        let SceneItem::Cylinder { id, frame, center, rotation, diameter, height, color } = item else { continue };
-        if !finite(center) || !finite(rotation) || !finite(color) || !diameter.is_finite() || !height.is_finite() {
+        if !drawable(item) {
             continue;
         }
         if n > 0 {
             buf.push(b',');
         }
         n += 1;
-        buf.extend_from_slice(b"{\"timestamp\":");
-        push_time(buf, t_ns);
-        buf.extend_from_slice(b",\"frame_id\":");
-        push_str(buf, frame);
-        buf.extend_from_slice(b",\"id\":");
-        push_str(buf, id);
-        buf.extend_from_slice(
-            b",\"lifetime\":{\"sec\":0,\"nsec\":0},\"frame_locked\":false,\"metadata\":[],\
-\"arrows\":[],\"cubes\":[],\"spheres\":[],\"cylinders\":[{\"pose\":{\"position\":",
-        );
-        push_xyz(buf, center);
-        buf.extend_from_slice(b",\"orientation\":");
-        push_quat(buf, rotation);
-        buf.extend_from_slice(b"},\"size\":");
-        push_xyz(buf, &[*diameter, *diameter, *height]);
-        buf.extend_from_slice(b",\"bottom_scale\":1,\"top_scale\":1,\"color\":{\"r\":");
-        push_f64(buf, color[0]);
-        buf.extend_from_slice(b",\"g\":");
-        push_f64(buf, color[1]);
-        buf.extend_from_slice(b",\"b\":");
-        push_f64(buf, color[2]);
-        buf.extend_from_slice(b",\"a\":");
-        push_f64(buf, color[3]);
-        buf.extend_from_slice(b"}}],\"lines\":[],\"triangles\":[],\"texts\":[],\"models\":[]}");
+        match item {
+            SceneItem::Entity { id, frame, shapes } => push_entity(buf, t_ns, id, frame, true, shapes),
+            SceneItem::Cylinder { id, frame, center, rotation, diameter, height, color } => {
+                let shape = Shape::Cylinder {
+                    pose: Pose { position: *center, orientation: *rotation },
+                    size: [*diameter, *diameter, *height],
+                    bottom_scale: 1.0,
+                    top_scale: 1.0,
+                    color: *color,
+                };
+                push_entity(buf, t_ns, id, frame, false, std::slice::from_ref(&shape));
+            }
+            SceneItem::Frame { .. } => {}
+        }
     }
     buf.extend_from_slice(b"]}");
     n
+}
+
+/// Whether `item` is an entity [`scene_update`] writes: a cylinder or an entity, every number
+/// finite.
+pub fn drawable(item: &SceneItem) -> bool {
+    match item {
+        SceneItem::Frame { .. } => false,
+        SceneItem::Cylinder { center, rotation, diameter, height, color, .. } => {
+            finite(center) && finite(rotation) && finite(color) && diameter.is_finite() && height.is_finite()
+        }
+        SceneItem::Entity { shapes, .. } => shapes.iter().all(shape_finite),
+    }
 }
 
 #[cfg(test)]

@@ -170,8 +170,9 @@ fn scene_extension_writes_foxglove_messages() {
     assert_eq!(scene.count, 3);
     let msgs = by_topic(&log);
     let f = &msgs["/fast/b0/tf/b0_link1"][1].1;
-    assert_eq!(f["child_frame_id"], "b0_link1");
-    assert_eq!(f["parent_frame_id"], "base");
+    // Frame names are qualified by the block, the display frame excepted.
+    assert_eq!(f["child_frame_id"], "fast/b0/b0_link1");
+    assert_eq!(f["parent_frame_id"], "world");
     assert_eq!(f["timestamp"]["nsec"], 20_000_000);
     let s = &msgs["/fast/b0/scene"][0].1;
     assert_eq!(s["entities"][0]["cylinders"][0]["size"]["x"], 0.2);

@@ -1,13 +1,18 @@
 //! Scene extensions on the consumer's thread: a block's [`SceneFn`], called with the outputs a
 //! tick recorded (decimated to the recorder's scene period), becomes Foxglove messages on any
 //! [`MessageSink`]: one `foxglove.FrameTransform` per frame on `/{task}/{block}/tf/{child}`,
-//! and the block's cylinders as one `foxglove.SceneUpdate` on `/{task}/{block}/scene` when
-//! they change, and once a second of nominal time. Channels are announced when first drawn.
+//! and the block's entities (link geometry, obstacles) in `foxglove.SceneUpdate` messages on
+//! `/{task}/{block}/scene`: an entity when it changes, and all of them once a second of
+//! nominal time (so a viewer that joins late or seeks finds them). Channels are announced when
+//! first drawn.
+//!
+//! Frame names are qualified here, once for every sink and every scene extension: every name
+//! but [`DISPLAY_FRAME`] becomes `{task}/{block}/{name}` (see [`rexy_runtime::scene`]).
 
 use super::messages::{ChannelDef, MessageSink, PortEnc, frame_topic, scene_topic};
 use super::task::restore_value;
 use crate::foxglove;
-use rexy_runtime::scene::{SceneFn, SceneItem};
+use rexy_runtime::scene::{DISPLAY_FRAME, SceneFn, SceneItem};
 use rexy_runtime::{SignalType, Value};
 use std::collections::BTreeMap;
 
@@ -22,11 +27,32 @@ pub(super) struct SceneEnc<C> {
     /// The block's outputs, restored from a sample.
     values: Vec<Value>,
     items: Vec<SceneItem>,
+    /// `{task}/{block}/`, the prefix of the block's frame names.
+    prefix: String,
     frames_channels: BTreeMap<String, C>,
     scene_channel: Option<C>,
-    last_cylinders: Vec<SceneItem>,
+    /// Every entity as last written, by id.
+    last_entities: BTreeMap<String, SceneItem>,
+    /// When every entity was last written.
     last_scene_t: Option<u64>,
+    /// Indices into `items` of the entities to write now.
+    due_entities: Vec<usize>,
     msg: Vec<u8>,
+}
+
+/// `name` qualified by `prefix`, unless it is the display frame.
+fn qualify(prefix: &str, name: &mut String) {
+    if name != DISPLAY_FRAME {
+        name.insert_str(0, prefix);
+    }
+}
+
+/// The id of an entity item.
+fn entity_id(item: &SceneItem) -> Option<&str> {
+    match item {
+        SceneItem::Cylinder { id, .. } | SceneItem::Entity { id, .. } => Some(id),
+        SceneItem::Frame { .. } => None,
+    }
 }
 
 impl<C: Copy> SceneEnc<C> {
@@ -40,10 +66,12 @@ impl<C: Copy> SceneEnc<C> {
             counter: 0,
             values: outputs.iter().map(|(_, ty)| Value::zero(*ty)).collect(),
             items: Vec::new(),
+            prefix: format!("{task}/{block}/"),
             frames_channels: BTreeMap::new(),
             scene_channel: None,
-            last_cylinders: Vec::new(),
+            last_entities: BTreeMap::new(),
             last_scene_t: None,
+            due_entities: Vec::new(),
             msg: Vec::new(),
         }
     }
@@ -68,13 +96,10 @@ impl<C: Copy> SceneEnc<C> {
         }
         self.items.clear();
         (self.f)(&self.block, &self.values, &mut self.items);
-        // Frames: one FrameTransform message per frame.
-        for item in &self.items {
-            if !foxglove::frame_transform(&mut self.msg, t, item) {
-                continue;
-            }
-            let SceneItem::Frame { child, .. } = item else { continue };
-            let channel = match self.frames_channels.get(child) {
+        // Frames: one FrameTransform message per frame, on a channel named by the local name.
+        for item in &mut self.items {
+            let SceneItem::Frame { parent, child, .. } = item else { continue };
+            let channel = match self.frames_channels.get(child.as_str()) {
                 Some(c) => *c,
                 None => {
                     let c = sink.add_channel(&ChannelDef {
@@ -85,29 +110,56 @@ impl<C: Copy> SceneEnc<C> {
                     *self.frames_channels.entry(child.clone()).or_insert(c)
                 }
             };
-            sink.write(channel, seq, t, &self.msg)?;
-        }
-        // Cylinders: when they change, and once a second of nominal time.
-        let cylinders: Vec<SceneItem> =
-            self.items.iter().filter(|i| matches!(i, SceneItem::Cylinder { .. })).cloned().collect();
-        let stale = self.last_scene_t.is_none_or(|t0| t >= t0 + 1_000_000_000);
-        if !cylinders.is_empty() && (stale || cylinders != self.last_cylinders) {
-            if foxglove::scene_update(&mut self.msg, t, &cylinders) > 0 {
-                let channel = match self.scene_channel {
-                    Some(c) => c,
-                    None => {
-                        let c = sink.add_channel(&ChannelDef {
-                            topic: &scene_topic(&self.task, &self.block),
-                            schema_name: foxglove::SCENE_UPDATE_NAME,
-                            schema: foxglove::SCENE_UPDATE_SCHEMA.as_bytes(),
-                        })?;
-                        *self.scene_channel.insert(c)
-                    }
-                };
+            qualify(&self.prefix, parent);
+            qualify(&self.prefix, child);
+            if foxglove::frame_transform(&mut self.msg, t, item) {
                 sink.write(channel, seq, t, &self.msg)?;
             }
+        }
+        // Entities: each when it changes, all once a second of nominal time.
+        let all = self.last_scene_t.is_none_or(|t0| t >= t0 + 1_000_000_000);
+        self.due_entities.clear();
+        for (i, item) in self.items.iter_mut().enumerate() {
+            match item {
+                SceneItem::Cylinder { frame, .. } | SceneItem::Entity { frame, .. } => qualify(&self.prefix, frame),
+                SceneItem::Frame { .. } => continue,
+            }
+            let Some(id) = entity_id(item) else { continue };
+            if foxglove::drawable(item) && (all || self.last_entities.get(id) != Some(item)) {
+                self.due_entities.push(i);
+            }
+        }
+        if self.due_entities.is_empty() {
+            return Ok(());
+        }
+        let due = self.due_entities.iter().map(|i| &self.items[*i]);
+        if foxglove::scene_update(&mut self.msg, t, due) > 0 {
+            let channel = match self.scene_channel {
+                Some(c) => c,
+                None => {
+                    let c = sink.add_channel(&ChannelDef {
+                        topic: &scene_topic(&self.task, &self.block),
+                        schema_name: foxglove::SCENE_UPDATE_NAME,
+                        schema: foxglove::SCENE_UPDATE_SCHEMA.as_bytes(),
+                    })?;
+                    *self.scene_channel.insert(c)
+                }
+            };
+            sink.write(channel, seq, t, &self.msg)?;
+        }
+        for i in &self.due_entities {
+            let item = &self.items[*i];
+            if let Some(id) = entity_id(item) {
+                match self.last_entities.get_mut(id) {
+                    Some(last) => last.clone_from(item),
+                    None => {
+                        self.last_entities.insert(id.to_string(), item.clone());
+                    }
+                }
+            }
+        }
+        if all {
             self.last_scene_t = Some(t);
-            self.last_cylinders = cylinders;
         }
         Ok(())
     }

@@ -28,12 +28,12 @@ pub static SPEC: BlockSpec = BlockSpec {
 pub const OUTPUTS: [SignalType; 5] =
     [SignalType::Real, SignalType::Vector(3), SignalType::Matrix(4, 4), SignalType::Bool, SignalType::Int];
 
-/// Frames base -> link{i} from `Q`, and one cylinder.
+/// Frames world -> link{i} from `Q`, and one cylinder in world.
 pub fn probe_scene(block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
     let q = outputs[1].as_slice();
     for (i, x) in q.iter().enumerate() {
         out.push(SceneItem::Frame {
-            parent: "base".into(),
+            parent: "world".into(),
             child: format!("{block}_link{i}"),
             translation: [*x, 0.0, 0.1 * i as f64],
             rotation: [0.0, 0.0, 0.0, 1.0],
@@ -41,7 +41,7 @@ pub fn probe_scene(block: &str, outputs: &[Value], out: &mut Vec<SceneItem>) {
     }
     out.push(SceneItem::Cylinder {
         id: "obstacle0".into(),
-        frame: "base".into(),
+        frame: "world".into(),
         center: [0.5, 0.0, 0.0],
         rotation: [0.0, 0.0, 0.0, 1.0],
         diameter: 0.2,

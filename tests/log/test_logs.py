@@ -3,7 +3,9 @@
 Every log a test writes here is checked the same way (`check_log`): every channel is `json`
 with a `jsonschema` schema, every message is valid against its channel's schema, every block
 channel holds one message per execution of its task, and log time increases on every channel.
-Foxglove messages are checked against the schemas vendored in runtime/log/schemas/.
+Foxglove messages are checked against the schemas vendored in runtime/log/schemas/, and the
+3-D scene (`check_scene`): one frame tree rooted at `world`, frames named per block, every
+entity in a logged frame.
 
 The logs: each shipped diagram run with `rexy run --sim --log`, a real-time run, runs ended by
 SIGINT and SIGTERM (finished, indexed files), a run ended by SIGKILL (all but about the last
@@ -71,6 +73,7 @@ def check_log(path, expect_counts=True):
             if summary.schemas[ch.schema_id].name == f"foxglove.{name}":
                 for m in topics.get(ch.topic, []):
                     vendored.validate(m)
+    check_scene(summary, topics)
     if expect_counts:
         meta = read_metadata(path)
         stats = json.loads(meta["rexy.stats"]["json"])
@@ -88,6 +91,35 @@ def check_log(path, expect_counts=True):
                 assert len(topics.get(ch.topic, [])) == ticks[task]
         assert "toml" in meta["rexy.diagram"]
     return topics
+
+
+def check_scene(summary, topics):
+    """The 3-D scene: one tree of frames rooted at `world`, every frame but `world` named after
+    the block whose topic logs it (`/{task}/{block}/tf/X` -> `{task}/{block}/...`), and every
+    entity in a frame of that tree."""
+    schema_of = {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
+    parent = {}
+    for topic, msgs in topics.items():
+        if schema_of[topic] != "foxglove.FrameTransform":
+            continue
+        block = topic.split("/tf/")[0].lstrip("/") + "/"
+        for m in msgs:
+            child, par = m["child_frame_id"], m["parent_frame_id"]
+            assert child.startswith(block), f"{topic}: frame {child} not named after its block"
+            assert par == "world" or par.startswith(block), f"{topic}: parent {par} of another block"
+            assert parent.setdefault(child, par) == par, f"{child}: two parents"
+    for child in parent:
+        seen, f = set(), child
+        while f != "world":
+            assert f not in seen and f in parent, f"{child} does not chain to world (stuck at {f})"
+            seen.add(f)
+            f = parent[f]
+    for topic, msgs in topics.items():
+        if schema_of[topic] != "foxglove.SceneUpdate":
+            continue
+        for m in msgs:
+            for e in m["entities"]:
+                assert e["frame_id"] == "world" or e["frame_id"] in parent, f"{topic}: {e['id']} in {e['frame_id']}"
 
 
 @pytest.mark.parametrize("name", ["synthetic_sim.mcap", "synthetic_rt.mcap"])

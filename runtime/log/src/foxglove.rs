@@ -258,4 +258,43 @@ mod tests {
         assert_eq!(v["entities"][0]["cylinders"][0]["size"]["z"], 2.0);
         assert_eq!(v["entities"][0]["id"], "inlet1");
     }
+
+    #[test]
+    fn entity_json_holds_each_shape_in_its_list() {
+        let mut b = Vec::new();
+        let pose = Pose::at([0.0, 0.0, 1.0]);
+        let items = vec![
+            SceneItem::Entity {
+                id: "link_1".into(),
+                frame: "jog/JOG/joint_1".into(),
+                shapes: vec![
+                    Shape::Cylinder { pose, size: [0.1, 0.1, 0.5], bottom_scale: 1.0, top_scale: 0.0, color: [1.0; 4] },
+                    Shape::Cube { pose, size: [0.2, 0.3, 0.4], color: [0.5; 4] },
+                    Shape::Arrow {
+                        pose,
+                        shaft_length: 0.3,
+                        shaft_diameter: 0.01,
+                        head_length: 0.05,
+                        head_diameter: 0.02,
+                        color: [0.0, 0.0, 1.0, 1.0],
+                    },
+                ],
+            },
+            SceneItem::Entity {
+                id: "bad".into(),
+                frame: "f".into(),
+                shapes: vec![Shape::Cube { pose: Pose::at([f64::NAN, 0.0, 0.0]), size: [1.0; 3], color: [1.0; 4] }],
+            },
+        ];
+        assert_eq!(scene_update(&mut b, 0, &items), 1, "the non-finite entity is left out");
+        let v: serde_json::Value = serde_json::from_slice(&b).unwrap();
+        let e = &v["entities"][0];
+        assert_eq!(e["frame_locked"], true);
+        assert_eq!(e["frame_id"], "jog/JOG/joint_1");
+        assert_eq!(e["cylinders"][0]["top_scale"], 0.0);
+        assert_eq!(e["cubes"][0]["size"]["y"], 0.3);
+        assert_eq!(e["arrows"][0]["head_length"], 0.05);
+        assert_eq!(e["arrows"][0]["pose"]["position"]["z"], 1.0);
+        assert_eq!(e["spheres"].as_array().map(Vec::len), Some(0));
+    }
 }

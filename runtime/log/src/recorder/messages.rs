@@ -7,8 +7,8 @@
 //! - one timing channel per task, `/rexy/{task}/timing`, schema `rexy.TaskTiming`;
 //! - the events channel `/rexy/events` (faults), schema `rexy.Event`;
 //! - for blocks with a scene extension, `foxglove.FrameTransform` on `/{task}/{block}/tf/{child}`
-//!   and `foxglove.SceneUpdate` on `/{task}/{block}/scene` ([`super::scene`]), announced when
-//!   first drawn.
+//!   and `foxglove.SceneUpdate` on `/{task}/{block}/scene` ([`super::scene`]: frame names
+//!   qualified per block under `world`), announced when first drawn.
 //!
 //! Log time = the run's start + the tick's nominal time, where the start is 0 in simulated
 //! time (so a `--sim` recording holds no wall-clock value) and the wall-clock instant of
@@ -43,7 +43,7 @@ pub fn frame_topic(task: &str, block: &str, child: &str) -> String {
     format!("/{task}/{block}/tf/{child}")
 }
 
-/// The channel of a block's scene entities (obstacle cylinders).
+/// The channel of a block's scene entities (a robot's geometry, obstacle cylinders).
 pub fn scene_topic(task: &str, block: &str) -> String {
     format!("/{task}/{block}/scene")
 }

@@ -47,6 +47,18 @@ fn push_quat(buf: &mut Vec<u8>, q: &[f64; 4]) {
     push_object(buf, &["x", "y", "z", "w"], q);
 }
 
+/// Opens a message: `{"timestamp":{...},"k0":"v0",...` (string fields).
+fn push_head(buf: &mut Vec<u8>, t_ns: u64, fields: &[(&str, &str)]) {
+    buf.extend_from_slice(b"{\"timestamp\":");
+    push_time(buf, t_ns);
+    for (k, v) in fields {
+        buf.extend_from_slice(b",\"");
+        buf.extend_from_slice(k.as_bytes());
+        buf.extend_from_slice(b"\":");
+        push_str(buf, v);
+    }
+}
+
 /// Writes one `foxglove.FrameTransform` into `buf` (cleared first). False (and `buf` empty)
 /// when `item` is not a frame or holds a non-finite number.
 pub fn frame_transform(buf: &mut Vec<u8>, t_ns: u64, item: &SceneItem) -> bool {
@@ -55,12 +67,7 @@ pub fn frame_transform(buf: &mut Vec<u8>, t_ns: u64, item: &SceneItem) -> bool {
     if !finite(translation) || !finite(rotation) {
         return false;
     }
-    buf.extend_from_slice(b"{\"timestamp\":");
-    push_time(buf, t_ns);
-    buf.extend_from_slice(b",\"parent_frame_id\":");
-    push_str(buf, parent);
-    buf.extend_from_slice(b",\"child_frame_id\":");
-    push_str(buf, child);
+    push_head(buf, t_ns, &[("parent_frame_id", parent), ("child_frame_id", child)]);
     buf.extend_from_slice(b",\"translation\":");
     push_xyz(buf, translation);
     buf.extend_from_slice(b",\"rotation\":");
@@ -149,12 +156,7 @@ fn push_shapes(buf: &mut Vec<u8>, shapes: &[Shape], kind: fn(&Shape) -> bool) {
 
 /// Writes one `foxglove.SceneEntity`.
 fn push_entity(buf: &mut Vec<u8>, t_ns: u64, id: &str, frame: &str, frame_locked: bool, shapes: &[Shape]) {
-    buf.extend_from_slice(b"{\"timestamp\":");
-    push_time(buf, t_ns);
-    buf.extend_from_slice(b",\"frame_id\":");
-    push_str(buf, frame);
-    buf.extend_from_slice(b",\"id\":");
-    push_str(buf, id);
+    push_head(buf, t_ns, &[("frame_id", frame), ("id", id)]);
     buf.extend_from_slice(b",\"lifetime\":{\"sec\":0,\"nsec\":0},\"frame_locked\":");
     buf.extend_from_slice(if frame_locked { b"true" } else { b"false" });
     buf.extend_from_slice(b",\"metadata\":[],\"arrows\":");

@@ -34,8 +34,8 @@ pub const ZERO_ROW_TOL: f64 = 1e-24;
 /// built with constant loop bounds, so the fast path unrolls and needs no bounds checks.
 #[derive(Debug, Clone, Copy)]
 pub struct Factor {
-    /// Cholesky path: the lower factor `L` (row-major). Eigen path: the eigenvectors
-    /// (`l[r][k]` is row `r` of eigenvector `k`).
+    /// Cholesky path: the lower factor `L` of the first `m` rows (row-major). Eigen path: the
+    /// eigenvectors (`l[r][k]` is row `r` of eigenvector `k`).
     l: [[f64; 6]; 6],
     /// Cholesky path: `1 / L_ii`. Eigen path: `1 / lambda_k`, 0 for truncated ones.
     d: [f64; 6],
@@ -75,16 +75,19 @@ impl Factor {
     /// [`Factor::new`] in place (no 350-byte copy on the hot path).
     pub fn refactor<const N: usize>(&mut self, j: &SMatrix<f64, 6, N>, m: usize, damping2: f64) {
         let m = m.min(6);
-        // The full 6x6 sum of rank-1 updates `col col^T` (rows of equal length vectorise; only
-        // the lower triangle is read below).
+        // The lower triangle of `J J^T` over the first `m` rows (rows `m..6` of `j` are zero,
+        // so the rest of `A` is zero before padding): row `i` is the dot product of `j`'s rows
+        // `i` and `k <= i`, summed over the columns in order (the same sums, bit for bit, as
+        // accumulating `col col^T` column by column).
         let mut a = [[0.0f64; 6]; 6];
-        for c in 0..N {
-            let col: [f64; 6] = std::array::from_fn(|r| j[(r, c)]);
-            for i in 0..6 {
-                let ci = col[i];
-                for k in 0..6 {
-                    a[i][k] += ci * col[k];
+        let js = j.as_slice();
+        for i in 0..m {
+            for k in 0..=i {
+                let mut s = 0.0;
+                for c in 0..N {
+                    s += js[c * 6 + i] * js[c * 6 + k];
                 }
+                a[i][k] = s;
             }
         }
         let mut scale = 1.0_f64;
@@ -147,27 +150,27 @@ impl Factor {
         i < 6 && self.zero_rows & (1 << i) != 0
     }
 
-    /// Cholesky of the lower triangle of the padded `a`; false when a pivot of the first `m`
-    /// rows is below `tol` (or not a number).
+    /// Cholesky of the lower triangle of `a`'s first `m` rows (the padded rows `m..6` are the
+    /// identity, their factor too: never formed, never read); false when a pivot is below
+    /// `tol` (or not a number).
     fn cholesky(&mut self, a: &[[f64; 6]; 6], tol: f64) -> bool {
+        let m = self.m;
         let mut det_sqrt = 1.0;
-        for jj in 0..6 {
+        for jj in 0..m {
             let mut d = a[jj][jj];
             for k in 0..jj {
                 d -= self.l[jj][k] * self.l[jj][k];
             }
             // Written so that a NaN pivot also fails.
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if !(d > if jj < self.m { tol } else { 0.0 }) {
+            if !(d > tol) {
                 return false;
             }
             let ljj = d.sqrt();
             self.l[jj][jj] = ljj;
             self.d[jj] = 1.0 / ljj;
-            if jj < self.m {
-                det_sqrt *= ljj;
-            }
-            for i in jj + 1..6 {
+            det_sqrt *= ljj;
+            for i in jj + 1..m {
                 let mut s = a[i][jj];
                 for k in 0..jj {
                     s -= self.l[i][k] * self.l[jj][k];
@@ -190,17 +193,18 @@ impl Factor {
             }
         }
         if self.chol {
-            // L y' = b, then L^T x = y'.
-            for i in 0..6 {
+            // L y' = b, then L^T x = y', over the first m rows (the padded rows stay 0).
+            let m = self.m;
+            for i in 0..m {
                 let mut s = y[i];
                 for k in 0..i {
                     s -= self.l[i][k] * y[k];
                 }
                 y[i] = s * self.d[i];
             }
-            for i in (0..6).rev() {
+            for i in (0..m).rev() {
                 let mut s = y[i];
-                for k in i + 1..6 {
+                for k in i + 1..m {
                     s -= self.l[k][i] * y[k];
                 }
                 y[i] = s * self.d[i];

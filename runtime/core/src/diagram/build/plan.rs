@@ -121,6 +121,7 @@ impl Loader<'_> {
                 period_ns,
                 priority,
                 offset_ns: t.offset_ticks * tick_ns,
+                cpu: t.cpu,
                 blocks,
                 signals,
             });

@@ -1,5 +1,6 @@
-//! A tick allocates nothing: blocks' steps and updates, the Inport/Outport hand-offs and the
-//! statistics, counted by a global allocator over many ticks of a loaded diagram.
+//! A tick allocates nothing: blocks' steps and updates, the Inport/Outport hand-offs, the
+//! statistics and the timing of every block (with the clocks of simulated and of real time),
+//! counted by a global allocator over many ticks of a loaded diagram.
 
 mod common;
 
@@ -7,7 +8,7 @@ use rexy_runtime::Value;
 use rexy_runtime::block::DiskFiles;
 use rexy_runtime::diagram::load_str;
 use rexy_runtime::exec::task::TaskRunner;
-use rexy_runtime::record::{TaskRecorder, TickInfo};
+use rexy_runtime::record::{RunMode, TaskRecorder, TickInfo};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
 use std::sync::Arc;
@@ -41,8 +42,15 @@ impl TaskRecorder for Count {
     }
 }
 
+/// One test for both clocks, one after the other: the allocation counter is global, so two
+/// tests running in parallel would count each other's allocations.
 #[test]
-fn ticks_allocate_nothing() {
+fn ticks_allocate_nothing_with_either_clock() {
+    ticks_allocate_nothing(RunMode::Sim);
+    ticks_allocate_nothing(RunMode::Realtime);
+}
+
+fn ticks_allocate_nothing(mode: RunMode) {
     let text = "[executive]\ntick = 0.001\n\
         [[task]]\nname = \"fast\"\n\
         [[task.block]]\nname = \"c\"\ntype = \"TCOUNT\"\n\
@@ -73,7 +81,7 @@ fn ticks_allocate_nothing() {
         .map(|t| {
             let recorders: Vec<Box<dyn TaskRecorder>> =
                 seen.iter().map(|n| Box::new(Count(n.clone())) as Box<dyn TaskRecorder>).collect();
-            TaskRunner::new(t, recorders)
+            TaskRunner::new(t, recorders, mode)
         })
         .collect();
     for r in &mut runners {
@@ -95,7 +103,7 @@ fn ticks_allocate_nothing() {
         }
     }
     let after = ALLOCS.load(Ordering::SeqCst);
-    assert_eq!(after - before, 0, "allocations during 5000 ticks");
+    assert_eq!(after - before, 0, "allocations during 5000 ticks ({mode:?})");
     // Every recorder saw every tick of both tasks (5000 fast + 500 slow).
     for n in &seen {
         assert_eq!(n.load(Ordering::Relaxed), 5000 + 500);
@@ -104,4 +112,10 @@ fn ticks_allocate_nothing() {
     let slow = &runners[1];
     let g = slow.plan.blocks.iter().find(|b| b.name == "g").unwrap();
     assert!(slow.plan.signals[g.outputs.start].as_real() > 2000.0);
+    // Every block was timed, every tick.
+    let fast = runners[0].report();
+    let mut names: Vec<&str> = fast.blocks.iter().map(|b| b.name.as_str()).collect();
+    names.sort_unstable();
+    assert_eq!(names, ["c", "d", "g", "v", "vv", "x"]);
+    assert!(fast.blocks.iter().all(|b| b.exec_ns.max > 0 && b.exec_ns.p50 <= b.exec_ns.max), "{fast:?}");
 }

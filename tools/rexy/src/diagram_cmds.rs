@@ -8,6 +8,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rexy_runtime::Registry;
 use rexy_runtime::diagram::Plan;
+use rexy_runtime::record::RunMode;
 use rexy_runtime::stats::RunStats;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -60,8 +61,11 @@ fn print_warnings(plan: &Plan) {
 }
 
 fn ms(ns: u64) -> String {
-    let v = ns as f64 * 1e-6;
-    if v >= 1.0 { format!("{v:.3} ms") } else { format!("{:.1} µs", ns as f64 * 1e-3) }
+    match ns {
+        1_000_000.. => format!("{:.3} ms", ns as f64 * 1e-6),
+        1_000.. => format!("{:.1} µs", ns as f64 * 1e-3),
+        _ => format!("{ns} ns"),
+    }
 }
 
 /// The longest `--duration` (about 31 years): nanosecond times stay far from overflow.
@@ -180,6 +184,22 @@ fn print_stats(stats: &RunStats) {
             format!("{} / {} / {}", ms(t.lateness_ns.p50), ms(t.lateness_ns.p99), ms(t.lateness_ns.max)),
             format!("{} / {} / {}", ms(t.exec_ns.p50), ms(t.exec_ns.p99), ms(t.exec_ns.max)),
         );
+    }
+    let clock = if stats.mode == RunMode::Sim.name() { "CPU time of the task's thread" } else { "monotonic time" };
+    outln!();
+    outln!("per block, step and update ({clock}):");
+    outln!("{:<12} {:<24} {:<12} {:>30}", "task", "block", "type", "exec p50 / p99 / max");
+    for t in &stats.tasks {
+        for b in &t.blocks {
+            let q = &b.exec_ns;
+            outln!(
+                "{:<12} {:<24} {:<12} {:>30}",
+                t.name,
+                b.name,
+                b.type_name,
+                format!("{} / {} / {}", ms(q.p50), ms(q.p99), ms(q.max))
+            );
+        }
     }
 }
 

@@ -113,7 +113,18 @@ fn sim_runs_are_deterministic_and_report_statistics() {
     }
     let parse = |p: &Path| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
     let (ja, jb) = (parse(&a), parse(&b));
-    assert_eq!(ja["tasks"], jb["tasks"]);
+    // Everything but the measured execution times is the same in both runs.
+    let untimed = |j: &serde_json::Value| -> Vec<serde_json::Value> {
+        let mut tasks = j["tasks"].as_array().unwrap().clone();
+        for t in &mut tasks {
+            t["exec_ns"] = serde_json::Value::Null;
+            for b in t["blocks"].as_array_mut().unwrap() {
+                b["exec_ns"] = serde_json::Value::Null;
+            }
+        }
+        tasks
+    };
+    assert_eq!(untimed(&ja), untimed(&jb));
     let tasks = ja["tasks"].as_array().unwrap();
     for t in tasks {
         for k in ["name", "period_ns", "ticks", "overruns", "lateness_ns", "exec_ns"] {
@@ -121,10 +132,23 @@ fn sim_runs_are_deterministic_and_report_statistics() {
         }
         for k in ["p50", "p99", "max"] {
             assert!(t["exec_ns"][k].is_u64() && t["lateness_ns"][k].is_u64());
+            assert_eq!(t["lateness_ns"][k], 0, "no lateness in simulated time");
         }
         let expected = 5_000_000_000 / t["period_ns"].as_u64().unwrap();
         assert_eq!(t["ticks"].as_u64().unwrap(), expected);
+        // Simulated runs measure what each block costs (extension `blocks`).
+        assert!(t["exec_ns"]["p50"].as_u64().unwrap() > 0, "{t}");
+        let blocks = t["blocks"].as_array().unwrap();
+        assert!(!blocks.is_empty());
+        for b in blocks {
+            let q = &b["exec_ns"];
+            assert!(b["name"].is_string() && b["type"].is_string(), "{b}");
+            assert!(q["p50"].as_u64().unwrap() > 0 && q["p50"].as_u64() <= q["p99"].as_u64(), "{b}");
+            assert!(q["p99"].as_u64() <= q["max"].as_u64(), "{b}");
+        }
     }
+    let text = text(&rexy(&["run", "diagrams/demo.toml", "--sim", "--duration", "1"]).stdout);
+    assert!(text.contains("per block") && text.contains("INTEG_x") && text.contains("GAIN_x"), "{text}");
 }
 
 #[test]

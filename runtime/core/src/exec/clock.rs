@@ -1,11 +1,20 @@
 //! CLOCK_MONOTONIC time and absolute sleeps (`clock_nanosleep(TIMER_ABSTIME)`), so a periodic
-//! task's releases sit on a fixed grid and never drift.
+//! task's releases sit on a fixed grid and never drift; and the calling thread's CPU time
+//! (`CLOCK_THREAD_CPUTIME_ID`), which times blocks in simulated runs.
 
 /// Monotonic time in nanoseconds.
 pub fn now_ns() -> u64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// CPU time of the calling thread in nanoseconds.
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_THREAD_CPUTIME_ID exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 

@@ -84,7 +84,7 @@ fn start(
             slot.push(tr);
         }
     }
-    let runners = tasks.into_iter().zip(per_task).map(|(t, rec)| TaskRunner::new(t, rec)).collect();
+    let runners = tasks.into_iter().zip(per_task).map(|(t, rec)| TaskRunner::new(t, rec, mode)).collect();
     Ok(Started { runners, warnings })
 }
 

@@ -67,7 +67,7 @@ pub fn run_realtime(
     let mut faults = Vec::new();
     for (name, h) in handles {
         let runner = h.join().map_err(|_| ExecError::TaskPanicked(name))?;
-        tasks.push(runner.stats.report(&runner.plan.name, runner.plan.period_ns));
+        tasks.push(runner.report());
         faults.extend(runner.faults.iter().cloned());
         drop(runner);
     }

@@ -2,6 +2,8 @@
 //! as fast as the machine allows. At one instant, tasks run in a fixed order: highest priority
 //! first, then declaration order; hand-offs behave as in real time (a reader sees what
 //! completed writer ticks published). Two runs of the same diagram give identical results.
+//! Each tick's execution time is the blocks' CPU time ([`super::task`]), which goes into the
+//! statistics only: recorders see 0, so a simulated log holds no measurement of the machine.
 
 use super::clock::wall_ns;
 use super::{ExecError, RunOptions, Started, finish, start};
@@ -55,7 +57,8 @@ pub fn run_sim_observed(
             if t == t_min {
                 let k = next_tick[i];
                 r.step_blocks(k, t);
-                r.finish_tick(k, t, 0, 0);
+                let exec_ns = r.tick_exec_ns();
+                r.finish_tick(k, t, 0, exec_ns);
                 next_tick[i] += 1;
             }
         }
@@ -69,7 +72,7 @@ pub fn run_sim_observed(
         r.exit();
     }
     let mut stats = RunStats {
-        tasks: runners.iter().map(|r| r.stats.report(&r.plan.name, r.plan.period_ns)).collect(),
+        tasks: runners.iter().map(|r| r.report()).collect(),
         mode: RunMode::Sim.name().into(),
         wall_ns: wall.elapsed().as_nanos() as u64,
         nominal_ns: duration,

@@ -2,12 +2,65 @@
 //! run every block's `update`, then hand the signals to each recorder in turn. This is the real-time
 //! path: it allocates nothing and takes no lock. A panicking block is contained: it is stopped
 //! (its outputs keep their last values), the fault is counted and reported.
+//!
+//! **What each block costs.** Every block's `step` and `update` are timed on the monotonic
+//! clock, one reading between consecutive blocks (a task of n blocks reads it 2 (n + 1) times a
+//! tick, about 40 ns each through the vDSO), and recorded in the block's histogram
+//! ([`TaskStats::record_block`]); the cost of a reading, measured when the task is built, is
+//! taken off each. In real time that is what a step takes of the task's period. In simulated
+//! time the figures should say what a step costs, not what the machine's other load adds: the
+//! tick is also timed on the task thread's CPU clock (two system calls a tick; timing every
+//! block on it would cost 2 (n + 1) system calls, about 0.35 µs each here), and time the thread
+//! spent preempted (monotonic minus CPU time) is taken off the block that took longest, where
+//! a single preemption lands (see [`TickClock`]).
 
 use crate::block::{Io, StepCtx};
 use crate::diagram::TaskPlan;
-use crate::record::{TaskRecorder, TickInfo};
+use crate::exec::clock::{now_ns, thread_cpu_ns};
+use crate::record::{RunMode, TaskRecorder, TickInfo};
 use crate::stats::TaskStats;
 use std::panic::{AssertUnwindSafe, catch_unwind};
+
+/// How a task's blocks are timed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TickClock {
+    /// Monotonic time per block (real time).
+    Monotonic,
+    /// Monotonic time per block, less the time the thread did not run (monotonic minus CPU
+    /// time of the tick), taken off the longest block (simulated time).
+    CpuCorrected,
+}
+
+impl TickClock {
+    /// The clock of a run in `mode`.
+    pub fn of(mode: RunMode) -> TickClock {
+        match mode {
+            RunMode::Sim => TickClock::CpuCorrected,
+            RunMode::Realtime => TickClock::Monotonic,
+        }
+    }
+}
+
+/// The cost of one monotonic reading: the smallest difference of back-to-back readings.
+fn reading_cost_ns() -> u64 {
+    (0..64).map(|_| now_ns().wrapping_neg().wrapping_add(now_ns())).min().unwrap_or(0)
+}
+
+/// Takes `excess` off the longest of `ns` (then the next, while some is left).
+fn take_off_longest(ns: &mut [u64], mut excess: u64) {
+    while excess > 0 {
+        let Some(longest) = ns.iter_mut().max_by_key(|x| **x) else { return };
+        if *longest == 0 {
+            return;
+        }
+        let cut = excess.min(*longest);
+        *longest -= cut;
+        excess -= cut;
+    }
+}
+
+/// Below this, the monotonic and CPU times of a tick are taken to agree (clock noise).
+const PREEMPTION_MIN_NS: u64 = 1_000;
 
 /// A task ready to tick: its plan, its statistics, its recorders (one per recorder of the run).
 pub struct TaskRunner {
@@ -19,13 +72,36 @@ pub struct TaskRunner {
     /// Faults contained so far (messages built off the fast path, only when one happens).
     pub faults: Vec<String>,
     period_s: f64,
+    clock: TickClock,
+    /// A monotonic reading's own cost, taken off every block's time.
+    clock_overhead_ns: u64,
+    /// Per block: its time in the current tick.
+    block_ns: Vec<u64>,
+    /// The blocks' total in the last tick.
+    tick_ns: u64,
+    /// Recorders see lateness and execution times (real time); a simulated run records none,
+    /// so that its log is deterministic.
+    record_machine_times: bool,
 }
 
 impl TaskRunner {
-    pub fn new(plan: TaskPlan, recorders: Vec<Box<dyn TaskRecorder>>) -> Self {
+    pub fn new(plan: TaskPlan, recorders: Vec<Box<dyn TaskRecorder>>, mode: RunMode) -> Self {
         let n = plan.blocks.len();
         let period_s = plan.period_ns as f64 * 1e-9;
-        Self { plan, stats: TaskStats::new(), recorders, faulted: vec![false; n], faults: Vec::new(), period_s }
+        let clock = TickClock::of(mode);
+        Self {
+            plan,
+            stats: TaskStats::new(n),
+            recorders,
+            faulted: vec![false; n],
+            faults: Vec::new(),
+            period_s,
+            clock,
+            clock_overhead_ns: reading_cost_ns(),
+            block_ns: vec![0; n],
+            tick_ns: 0,
+            record_machine_times: mode == RunMode::Realtime,
+        }
     }
 
     /// Resets every block (before the first tick of a run).
@@ -35,13 +111,25 @@ impl TaskRunner {
         }
     }
 
-    /// Runs the blocks of one tick. Returns the number of blocks that faulted in this tick.
+    /// The blocks' total execution time in the last tick (their steps and updates, as timed).
+    pub fn tick_exec_ns(&self) -> u64 {
+        self.tick_ns
+    }
+
+    /// Runs the blocks of one tick, timing each. Returns the number of blocks that faulted in
+    /// this tick.
     pub fn step_blocks(&mut self, tick: u64, t_ns: u64) -> usize {
         let ctx = StepCtx { tick, t_ns, period_s: self.period_s };
         let mut new_faults = 0;
+        let overhead = self.clock_overhead_ns;
+        let cpu = self.clock == TickClock::CpuCorrected;
+        let cpu0 = if cpu { thread_cpu_ns() } else { 0 };
         let TaskPlan { blocks, signals, .. } = &mut self.plan;
+        let tick0 = now_ns();
+        let mut t = tick0;
         for (i, b) in blocks.iter_mut().enumerate() {
             if self.faulted[i] {
+                self.block_ns[i] = 0;
                 continue;
             }
             let mut io = Io::new(signals, b.outputs.start, b.outputs.end, &b.inputs);
@@ -50,6 +138,9 @@ impl TaskRunner {
                 self.faulted[i] = true;
                 new_faults += 1;
             }
+            let now = now_ns();
+            self.block_ns[i] = now.saturating_sub(t).saturating_sub(overhead);
+            t = now;
         }
         for (i, b) in blocks.iter_mut().enumerate() {
             if self.faulted[i] {
@@ -60,6 +151,23 @@ impl TaskRunner {
             if catch_unwind(AssertUnwindSafe(|| block.update(&ctx, &io))).is_err() {
                 self.faulted[i] = true;
                 new_faults += 1;
+            }
+            let now = now_ns();
+            self.block_ns[i] += now.saturating_sub(t).saturating_sub(overhead);
+            t = now;
+        }
+        if cpu {
+            let cpu_ns = thread_cpu_ns().saturating_sub(cpu0);
+            let preempted = t.saturating_sub(tick0).saturating_sub(cpu_ns);
+            if preempted > PREEMPTION_MIN_NS {
+                take_off_longest(&mut self.block_ns, preempted);
+            }
+        }
+        self.tick_ns = 0;
+        for (i, ns) in self.block_ns.iter().enumerate() {
+            if !self.faulted[i] {
+                self.stats.record_block(i, *ns);
+                self.tick_ns += ns;
             }
         }
         if new_faults > 0 {
@@ -87,13 +195,21 @@ impl TaskRunner {
         }
     }
 
-    /// Records a finished tick in the statistics and in every recorder, one after the other.
+    /// Records a finished tick in the statistics and in every recorder, one after the other
+    /// (in simulated time the recorders see no lateness or execution time).
     pub fn finish_tick(&mut self, tick: u64, t_ns: u64, lateness_ns: u64, exec_ns: u64) {
         self.stats.record(t_ns, lateness_ns, exec_ns);
+        let (lateness_ns, exec_ns) = if self.record_machine_times { (lateness_ns, exec_ns) } else { (0, 0) };
         let info = TickInfo { tick, t_ns, lateness_ns, exec_ns, overruns: self.stats.overruns };
         for r in &mut self.recorders {
             r.record(&info, &self.plan.signals);
         }
+    }
+
+    /// The task's report with its blocks' figures.
+    pub fn report(&self) -> crate::stats::TaskReport {
+        let blocks = self.plan.blocks.iter().map(|b| (b.name.as_str(), b.spec.name));
+        self.stats.report(&self.plan.name, self.plan.period_ns, blocks)
     }
 
     /// Runs every block's `exit`, contained like `step`.

@@ -2,8 +2,8 @@
 //! ([`Encoder`]) into the MCAP writer, gives them back to their pools, and flushes (closes the
 //! open chunk and writes it out) about once a second: wall clock in real time, nominal time in
 //! `--sim`, so sim logs stay byte-identical. Events are written as they come in real time, and
-//! at the end in time order in `--sim`. On finish it writes the run's statistics (`rexy.stats`)
-//! and the summary. The first write error stops writing; samples are still given back, so the
+//! at the end in time order in `--sim`. On finish it writes the run's statistics (`rexy.stats`;
+//! in `--sim` without the machine's timings, so that the log is deterministic) and the summary. The first write error stops writing; samples are still given back, so the
 //! tasks never notice.
 
 use super::META_STATS;
@@ -134,14 +134,13 @@ impl Logger {
         }
         let dropped: BTreeMap<String, u64> = self.samples.dropped().into_iter().collect();
         let mut meta = BTreeMap::new();
-        let mut stats_v = match &stats {
+        // A `--sim` log holds no measurement of the machine (wall clock, execution times).
+        let recorded = stats.as_ref().map(|s| if self.sim { s.without_machine_times() } else { s.clone() });
+        let mut stats_v = match &recorded {
             Some(s) => serde_json::to_value(s).unwrap_or(serde_json::Value::Null),
             None => serde_json::Value::Null,
         };
         if let Some(obj) = stats_v.as_object_mut() {
-            if self.sim {
-                obj.insert("wall_ns".into(), 0.into());
-            }
             obj.insert("dropped".into(), serde_json::to_value(&dropped).unwrap_or_default());
         }
         meta.insert("complete".to_string(), stats.is_some().to_string());

@@ -3,6 +3,10 @@
 Every log a test writes here is checked the same way (`check_log`): every channel is `json`
 with a `jsonschema` schema, every message is valid against its channel's schema, every block
 channel holds one message per execution of its task, and log time increases on every channel.
+A block's constant outputs (interface.md: `/{task}/{block}/const`, schema `rexy.{TYPE}.const`)
+hold one message at the task's first tick whose keys are exactly the outputs that block type
+declares constant (listed here, independently of the code, in `CONSTANT_OUTPUTS`), and no
+per-tick message carries one of them.
 Foxglove messages are checked against the schemas vendored in runtime/log/schemas/.
 
 The logs: each shipped diagram run with `rexy run --sim --log`, a real-time run, runs ended by
@@ -26,6 +30,17 @@ ROOT = Path(__file__).resolve().parents[2]
 SCHEMAS = ROOT / "runtime" / "log" / "schemas"
 REXY = os.environ.get("REXY_BIN", str(ROOT / "target" / "debug" / "rexy"))
 DIAGRAMS = sorted((ROOT / "diagrams").glob("*.toml"))
+
+# The outputs each block type declares constant for a run (docs/blocks.md); a type not listed
+# has none, so it must have no const channel.
+CONSTANT_OUTPUTS = {
+    "JOG": {"DHpar", "baseEndEffComp", "jointsLimits"},
+    "CNR": {"y"},
+    "CNI": {"y"},
+    "CNB": {"Y"},
+    "CNV": {"yVec"},
+    "CSVTAB": {"yMat"},
+}
 
 
 def rexy(*args, **kw):
@@ -56,6 +71,7 @@ def check_log(path, expect_counts=True):
             assert ch.message_encoding == "json", ch.topic
             assert ch.schema_id in validators, ch.topic
         last_time = {}
+        first_times = {}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             data = json.loads(message.data)
             validators[channel.schema_id].validate(data)
@@ -63,6 +79,7 @@ def check_log(path, expect_counts=True):
             prev = last_time.get(channel.topic)
             assert prev is None or message.log_time > prev, f"{channel.topic}: log time does not increase"
             last_time[channel.topic] = message.log_time
+            first_times.setdefault(channel.topic, message.log_time)
             topics.setdefault(channel.topic, []).append(data)
     # Foxglove well-known schemas: the vendored definitions.
     for name in ("FrameTransform", "SceneUpdate"):
@@ -76,10 +93,16 @@ def check_log(path, expect_counts=True):
         stats = json.loads(meta["rexy.stats"]["json"])
         ticks = {t["name"]: t["ticks"] for t in stats["tasks"]}
         dropped = stats.get("dropped", {})
+        first_tick = {}
+        for ch in summary.channels.values():
+            if summary.schemas[ch.schema_id].name == "rexy.TaskTiming":
+                first_tick[ch.topic.split("/")[2]] = first_times[ch.topic]
         for ch in summary.channels.values():
             schema = summary.schemas[ch.schema_id].name
             task = ch.topic.split("/")[1]
-            if schema.startswith("rexy.") and schema not in ("rexy.Event", "rexy.TaskTiming"):
+            if schema.startswith("rexy.") and schema.endswith(".const"):
+                check_const_channel(summary, ch, topics, first_times, first_tick)
+            elif schema.startswith("rexy.") and schema not in ("rexy.Event", "rexy.TaskTiming"):
                 n = len(topics.get(ch.topic, []))
                 assert n + dropped.get(task, 0) == ticks[task], f"{ch.topic}: {n} messages for {ticks[task]} ticks"
                 assert dropped.get(task, 0) == 0, f"{task}: {dropped[task]} ticks dropped"
@@ -87,7 +110,42 @@ def check_log(path, expect_counts=True):
                 task = ch.topic.split("/")[2]
                 assert len(topics.get(ch.topic, [])) == ticks[task]
         assert "toml" in meta["rexy.diagram"]
+        check_no_undeclared_constants(summary, topics)
     return topics
+
+
+def check_const_channel(summary, ch, topics, first_times, first_tick):
+    """A block's constant channel: one message at its task's first tick holding exactly the
+    outputs its type declares constant; the block's per-tick messages carry none of them."""
+    schema = summary.schemas[ch.schema_id].name
+    type_name = schema[len("rexy."):-len(".const")]
+    assert ch.topic.endswith("/const"), ch.topic
+    task = ch.topic.split("/")[1]
+    msgs = topics.get(ch.topic, [])
+    assert len(msgs) == 1, f"{ch.topic}: {len(msgs)} messages, expected one"
+    assert first_times[ch.topic] == first_tick[task], f"{ch.topic}: not at the first tick"
+    expected = CONSTANT_OUTPUTS.get(type_name, set())
+    assert set(msgs[0]) == expected, f"{ch.topic}: keys {sorted(msgs[0])}, constant outputs {sorted(expected)}"
+    props = set(json.loads(summary.schemas[ch.schema_id].data)["properties"])
+    assert props == expected, f"{ch.topic}: schema {sorted(props)}"
+    block_topic = ch.topic[: -len("/const")]
+    for m in topics.get(block_topic, []):
+        assert not expected & set(m), f"{block_topic}: a per-tick message carries {expected & set(m)}"
+    per_tick = [c for c in summary.channels.values() if c.topic == block_topic]
+    for c in per_tick:
+        assert not expected & set(json.loads(summary.schemas[c.schema_id].data)["properties"])
+
+
+def check_no_undeclared_constants(summary, topics):
+    """A block type with constant outputs records them on its const channel only."""
+    consts = {c.topic for c in summary.channels.values() if c.topic.endswith("/const")}
+    for ch in summary.channels.values():
+        schema = summary.schemas[ch.schema_id].name
+        type_name = schema[len("rexy."):]
+        if type_name in CONSTANT_OUTPUTS:
+            assert ch.topic + "/const" in consts, f"{ch.topic}: its constant outputs have no const channel"
+            for m in topics.get(ch.topic, []):
+                assert not CONSTANT_OUTPUTS[type_name] & set(m), ch.topic
 
 
 @pytest.mark.parametrize("name", ["synthetic_sim.mcap", "synthetic_rt.mcap"])
@@ -127,6 +185,10 @@ def test_shipped_diagram_sim_log(tmp_path, diagram):
     meta = read_metadata(log)
     assert meta["rexy.diagram"]["toml"] == diagram.read_text()
     assert meta["rexy.run"]["mode"] == "sim"
+    # Each loaded file is attached once, however many blocks load it.
+    with open(log, "rb") as f:
+        names = [a.name for a in make_reader(f).iter_attachments()]
+    assert len(names) == len(set(names)), names
     # The log alone replays bit for bit.
     r = rexy("replay", "rerun", str(log))
     assert r.returncode == 0, r.stdout + r.stderr

@@ -77,7 +77,7 @@ def test_rerun_reports_the_first_difference(demo):
     assert r.returncode == 0, r.stdout + r.stderr
     r = rexy("replay", "rerun", str(demo), "--set", "fast.CNR_u.ycn=0.25")
     assert r.returncode == 1, r.stdout + r.stderr
-    assert "first difference at t = 0.000000 s" in r.stdout and "/fast/CNR_u field y" in r.stdout
+    assert "first difference at t = 0.000000 s" in r.stdout and "/fast/CNR_u/const field y" in r.stdout
 
 
 @pytest.mark.parametrize(
@@ -151,4 +151,4 @@ def test_rerun_of_a_jog_diagram(tmp_path):
     assert r.returncode == 0 and "identical bit for bit" in r.stdout, r.stdout + r.stderr
     r = rexy("replay", "rerun", str(log), "--set", "jog.CNV_home.vcn=[0.1, 0.2, 0, -1, 0, 1, 0]")
     assert r.returncode == 1, r.stdout + r.stderr
-    assert "/jog/CNV_home field yVec[0]: original 0.0, re-run 0.1" in r.stdout, r.stdout
+    assert "/jog/CNV_home/const field yVec[0]: original 0.0, re-run 0.1" in r.stdout, r.stdout

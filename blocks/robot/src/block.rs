@@ -37,9 +37,9 @@ ports! {
         LIMIT_STOP: Vector = PortSpec::vector("jointsLimitStop", "numOfJoints", "per joint: +1 blocked at qmax, -1 blocked at qmin, 0 free"),
         FACTOR_SING: Real = PortSpec::real("factor_singularity", "k_s = min(1, min_i dqmax_i / |dq_i|) for the commanded motion (eq. 11)"),
         T_EB: Matrix = PortSpec::matrix("T_eb", "4x4", "end-effector pose T_e^b at Q"),
-        DHPAR: Matrix = PortSpec::matrix("DHpar", "numOfJoints x 5", "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)"),
-        COMP: Matrix = PortSpec::matrix("baseEndEffComp", "2 x 6", "rows base, endEff: x, y, z, gamma, beta, alpha"),
-        LIMITS: Matrix = PortSpec::matrix("jointsLimits", "numOfJoints x 3", "qmin, qmax, dqmax per joint (+-inf without a limits file)"),
+        DHPAR: Matrix = PortSpec::matrix("DHpar", "numOfJoints x 5", "DH table: d, a, alpha, theta, type (0 revolute, 1 prismatic)").constant(),
+        COMP: Matrix = PortSpec::matrix("baseEndEffComp", "2 x 6", "rows base, endEff: x, y, z, gamma, beta, alpha").constant(),
+        LIMITS: Matrix = PortSpec::matrix("jointsLimits", "numOfJoints x 3", "qmin, qmax, dqmax per joint (+-inf without a limits file)").constant(),
         IE: Int = PortSpec::int("iE", "error code: 0 none, 1 dX, 2 Q_init, 3 P, 4 critFcn input not finite, 5 numerical failure"),
         STATUS: Int = PortSpec::int(
             "iStatus",

@@ -161,7 +161,7 @@ pub struct CsvTab {
 }
 
 impl CsvTab {
-    ports! { outputs OUTPUTS { Y_MAT: Matrix = PortSpec::matrix("yMat", "rows x len(cols)", "the table") } }
+    ports! { outputs OUTPUTS { Y_MAT: Matrix = PortSpec::matrix("yMat", "rows x len(cols)", "the table").constant() } }
 }
 
 static CSVTAB_SPEC: BlockSpec = BlockSpec {
@@ -183,8 +183,8 @@ static CSVTAB_SPEC: BlockSpec = BlockSpec {
 
 const CSVTAB_DOC: &str = "Reads a CSV file at load and outputs it as a constant matrix `yMat`: one matrix row per \
 data row, one matrix column per chosen column (`cols`, or all columns in file order). The matrix \
-is written on the first tick of each run and never changes. Note that the log records it on \
-every tick: prefer CSVPLAY for long tables that only need to be played back.\n\n\
+is written on the first tick of each run and never changes: a constant output, which the log \
+records once (on `/{task}/{block}/const`).\n\n\
 rexy's own block (REXYGEN has no CSV reader; its CNA loads arrays from files).\n\n\
 **File format.** A header row names the columns (any order; names are case-sensitive and must \
 be unique); a line whose first non-blank character is `#` is a comment; blank lines are skipped; fields are \

@@ -18,7 +18,7 @@ pub struct Cnr {
 impl Cnr {
     ports! {
         outputs OUTPUTS {
-            Y: Real = PortSpec::real("y", "the constant `ycn`")
+            Y: Real = PortSpec::real("y", "the constant `ycn`").constant()
         }
     }
 }
@@ -53,7 +53,7 @@ pub struct Cnb {
 impl Cnb {
     ports! {
         outputs OUTPUTS {
-            Y: Bool = PortSpec::boolean("Y", "the constant `YCN`")
+            Y: Bool = PortSpec::boolean("Y", "the constant `YCN`").constant()
         }
     }
 }
@@ -87,7 +87,7 @@ pub struct Cni {
 impl Cni {
     ports! {
         outputs OUTPUTS {
-            Y: Int = PortSpec::int("y", "the constant `icn`")
+            Y: Int = PortSpec::int("y", "the constant `icn`").constant()
         }
     }
 }
@@ -124,7 +124,7 @@ pub struct Cnv {
 impl Cnv {
     ports! {
         outputs OUTPUTS {
-            Y_VEC: Vector = PortSpec::vector("yVec", "len(vcn)", "the constant vector `vcn`")
+            Y_VEC: Vector = PortSpec::vector("yVec", "len(vcn)", "the constant vector `vcn`").constant()
         }
     }
 }

@@ -63,11 +63,16 @@ pub struct PortSpec {
     pub feedthrough: bool,
     /// For vectors and matrices, how the size is chosen (documentation: `"numOfJoints"`).
     pub size: &'static str,
+    /// Outputs only: the block promises that this output's value does not change during a run
+    /// (it is set at the first tick, or at `init`, and never again): a robot table, a
+    /// constant's value. Recorders may record it once instead of on every tick (the log's
+    /// `/{task}/{block}/const` topic); one that sees it change reports the broken promise.
+    pub constant: bool,
 }
 
 impl PortSpec {
     pub const fn new(name: &'static str, kind: Kind, doc: &'static str) -> Self {
-        Self { name, kind, unit: "", doc, default: PortDefault::Zero, feedthrough: true, size: "" }
+        Self { name, kind, unit: "", doc, default: PortDefault::Zero, feedthrough: true, size: "", constant: false }
     }
     pub const fn real(name: &'static str, doc: &'static str) -> Self {
         Self::new(name, Kind::Real, doc)
@@ -102,6 +107,11 @@ impl PortSpec {
     }
     pub const fn no_feedthrough(mut self) -> Self {
         self.feedthrough = false;
+        self
+    }
+    /// Outputs: the value never changes during a run (the `constant` field).
+    pub const fn constant(mut self) -> Self {
+        self.constant = true;
         self
     }
 }

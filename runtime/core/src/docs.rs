@@ -66,7 +66,9 @@ pub fn block_markdown(spec: &BlockSpec, origin: &str) -> String {
     if !spec.outputs.is_empty() {
         let _ = writeln!(s, "**Outputs**\n\n| port | type | unit | description |\n|---|---|---|---|");
         for p in spec.outputs {
-            let _ = writeln!(s, "| `{}` | {} | {} | {} |", p.name, port_type(p), cell(p.unit), cell(p.doc));
+            let constant =
+                if p.constant { " (constant during a run: logged once, on `/{task}/{block}/const`)" } else { "" };
+            let _ = writeln!(s, "| `{}` | {} | {} | {}{} |", p.name, port_type(p), cell(p.unit), cell(p.doc), constant);
         }
         s.push('\n');
     }

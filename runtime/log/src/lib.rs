@@ -3,7 +3,7 @@
 //! Records every signal of a rexy run to an MCAP file, and reads such logs back. The layout is
 //! fixed by the project's interface: one channel per block `/{task}/{block}` (`json` messages,
 //! `jsonschema` schema `rexy.{TYPE}`), one message per execution, log time = the tick's nominal
-//! time; a timing channel per task (`/rexy/{task}/timing`); the diagram's TOML (metadata
+//! time; outputs a block declares constant once, on `/{task}/{block}/const`; a timing channel per task (`/rexy/{task}/timing`); the diagram's TOML (metadata
 //! `rexy.diagram`) and every file it loaded (attachments), so a log alone can be replayed.
 //! Blocks with a scene extension add Foxglove `FrameTransform` and `SceneUpdate` messages.
 //!
@@ -14,14 +14,15 @@
 //!   ([`recorder::messages`]) and the scene ([`recorder::scene`]) serve any other sink too (a
 //!   live view sends the same messages).
 //! - [`reader`]: [`LogFile`], reading a finished or unfinished log (channels, messages,
-//!   metadata, recorded files) for `rexy replay`.
+//!   metadata, recorded files) for `rexy replay`, streaming from the file.
 //! - [`replay`]: what re-running a log needs from logs: `--set` changes to the stored diagram,
-//!   a log's duration, and the bit-for-bit comparison of two logs.
+//!   a log's duration; [`compare`]: the bit-for-bit comparison of two logs, streaming.
 //! - [`json`], [`foxglove`]: the encoders.
 //!
 //! This crate knows nothing of particular blocks, does not load or run diagrams (the
 //! executive hands the recorder everything it records), and knows nothing of the command line.
 
+pub mod compare;
 pub mod error;
 pub mod foxglove;
 pub mod json;

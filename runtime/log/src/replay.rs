@@ -1,20 +1,14 @@
 //! What re-running a log needs from the logs themselves: parameter changes applied to the
 //! diagram's TOML stored in a log (`--set`, through `toml_edit`, keeping everything else as
-//! written), the nominal duration a log covers, and the comparison of two logs signal by
-//! signal, bit for bit, reporting the first difference (topic, field, time). Every topic is
-//! compared (block outputs, Foxglove scene messages, events) except the timing channels.
-//! Running the diagram again is the command line's job (`rexy::session`): this crate reads and
-//! writes logs, it does not run diagrams.
-//!
-//! Values are compared as they are logged: reals by their shortest round-trip decimal (so equal
-//! text means equal bits); non-finite values are logged as `null` or left out, so NaN and
-//! infinities are not told apart.
+//! written), the nominal duration a log covers, and the flattening of a message into named
+//! fields. The comparison of two logs is [`crate::compare`] (re-exported here). Running the
+//! diagram again is the command line's job (`rexy::session`): this crate reads and writes logs,
+//! it does not run diagrams.
 
+pub use crate::compare::{Comparison, Difference, Unfinished, compare};
 use crate::error::LogError;
 use crate::reader::LogFile;
 use serde_json::Value as J;
-use std::collections::BTreeMap;
-use std::hash::{DefaultHasher, Hash, Hasher};
 
 /// Bad user input (a `--set` that names nothing, a diagram the log does not hold): exit code 2.
 #[derive(Debug, thiserror::Error)]
@@ -100,75 +94,6 @@ pub fn apply_sets(toml: &str, sets: &[ParamSet]) -> Result<String, ReplayError> 
     Ok(doc.to_string())
 }
 
-/// The first place where two logs differ.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Difference {
-    pub topic: String,
-    /// The flattened field (`Q[2]`, `T_eb[0][3]`), or `(message)` when one log has no message
-    /// there.
-    pub field: String,
-    /// Nominal time (ns from the start of the run).
-    pub t_ns: u64,
-    pub original: String,
-    pub rerun: String,
-}
-
-impl std::fmt::Display for Difference {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "first difference at t = {:.6} s ({} ns): {} field {}: original {}, re-run {}",
-            self.t_ns as f64 * 1e-9,
-            self.t_ns,
-            self.topic,
-            self.field,
-            self.original,
-            self.rerun
-        )
-    }
-}
-
-/// Per topic: (nominal time, hash of the message bytes), in file order.
-type Digest = BTreeMap<String, Vec<(u64, u64)>>;
-
-fn digest(log: &LogFile, until_ns: u64) -> Result<(Digest, u64), LogError> {
-    let start = log.run_mode().map(|(_, s)| s).unwrap_or(0);
-    let mut d: Digest = BTreeMap::new();
-    let mut n = 0;
-    log.for_each_message(|m| {
-        let t = m.log_time.saturating_sub(start);
-        if t < until_ns && !is_timing(m.topic) {
-            let mut h = DefaultHasher::new();
-            m.data.hash(&mut h);
-            d.entry(m.topic.to_string()).or_default().push((t, h.finish()));
-            n += 1;
-        }
-        Ok(())
-    })?;
-    Ok((d, n))
-}
-
-/// Timing channels (`/rexy/{task}/timing`) hold measurements of the machine, not signals: a
-/// real-time log's execution times never match a re-run, so they are not compared.
-fn is_timing(topic: &str) -> bool {
-    topic.starts_with("/rexy/") && topic.ends_with("/timing")
-}
-
-fn nth_message(log: &LogFile, topic: &str, index: usize) -> Result<Option<Vec<u8>>, LogError> {
-    let mut seen = 0;
-    let mut found = None;
-    log.for_each_message(|m| {
-        if found.is_none() && m.topic == topic {
-            if seen == index {
-                found = Some(m.data.to_vec());
-            }
-            seen += 1;
-        }
-        Ok(())
-    })?;
-    Ok(found)
-}
-
 /// Flattens a JSON value into `(path, leaf)` pairs: `a.b`, `Q[0]`, `T_eb[0][3]`.
 pub fn flatten(prefix: &str, v: &J, out: &mut Vec<(String, J)>) {
     match v {
@@ -187,82 +112,18 @@ pub fn flatten(prefix: &str, v: &J, out: &mut Vec<(String, J)>) {
     }
 }
 
-fn first_field_difference(a: &[u8], b: &[u8]) -> (String, String, String) {
-    let pa: J = serde_json::from_slice(a).unwrap_or(J::Null);
-    let pb: J = serde_json::from_slice(b).unwrap_or(J::Null);
-    let (mut fa, mut fb) = (Vec::new(), Vec::new());
-    flatten("", &pa, &mut fa);
-    flatten("", &pb, &mut fb);
-    for i in 0..fa.len().max(fb.len()) {
-        let x = fa.get(i);
-        let y = fb.get(i);
-        if x != y {
-            let name = x.or(y).map(|p| p.0.clone()).unwrap_or_default();
-            let show = |p: Option<&(String, J)>| p.map(|p| p.1.to_string()).unwrap_or_else(|| "(absent)".into());
-            return (name, show(x), show(y));
-        }
-    }
-    ("(message)".into(), String::from_utf8_lossy(a).into_owned(), String::from_utf8_lossy(b).into_owned())
-}
-
-/// Compares two logs over nominal times below `until_ns`: every topic, every message, in order.
-pub fn compare(
-    original: &LogFile,
-    rerun: &LogFile,
-    until_ns: u64,
-) -> Result<(Option<Difference>, u64, usize), LogError> {
-    let (da, n) = digest(original, until_ns)?;
-    let (db, _) = digest(rerun, until_ns)?;
-    let empty = Vec::new();
-    let mut first: Option<(u64, String, usize)> = None;
-    let topics: std::collections::BTreeSet<&String> = da.keys().chain(db.keys()).collect();
-    for topic in &topics {
-        let a = da.get(*topic).unwrap_or(&empty);
-        let b = db.get(*topic).unwrap_or(&empty);
-        for i in 0..a.len().max(b.len()) {
-            let (x, y) = (a.get(i), b.get(i));
-            if x != y {
-                let t = match (x, y) {
-                    (Some(x), Some(y)) => x.0.min(y.0),
-                    (Some(x), None) | (None, Some(x)) => x.0,
-                    (None, None) => 0,
-                };
-                if first.as_ref().is_none_or(|f| t < f.0) {
-                    first = Some((t, (*topic).clone(), i));
-                }
-                break;
-            }
-        }
-    }
-    let Some((t, topic, i)) = first else { return Ok((None, n, topics.len())) };
-    let ma = nth_message(original, &topic, i)?;
-    let mb = nth_message(rerun, &topic, i)?;
-    let (field, o, r) = match (&ma, &mb) {
-        (Some(a), Some(b)) => {
-            // Same bytes but different time: the message moved.
-            if a == b { ("(log time)".into(), "-".into(), "-".into()) } else { first_field_difference(a, b) }
-        }
-        (Some(a), None) => ("(message)".into(), String::from_utf8_lossy(a).into_owned(), "(none)".into()),
-        (None, Some(b)) => ("(message)".into(), "(none)".into(), String::from_utf8_lossy(b).into_owned()),
-        (None, None) => ("(message)".into(), "(none)".into(), "(none)".into()),
-    };
-    Ok((Some(Difference { topic, field, t_ns: t, original: o, rerun: r }), n, topics.len()))
-}
-
 /// The nominal duration a log covers: from its statistics, or (unfinished log) just past its
-/// last message.
+/// last task tick (the timing channels' last message: a tick's timing message is written after
+/// its blocks' messages, and a damaged block message's time cannot stretch the duration).
 pub fn log_duration(log: &LogFile) -> Result<u64, LogError> {
     if let Some(n) = log.stats().and_then(|s| s.get("nominal_ns").and_then(|v| v.as_u64())) {
         return Ok(n);
     }
-    let start = log.run_mode().map(|(_, s)| s).unwrap_or(0);
-    let mut last = None;
-    log.for_each_message(|m| {
-        let t = m.log_time.saturating_sub(start);
-        last = Some(last.map_or(t, |l: u64| l.max(t)));
-        Ok(())
-    })?;
-    Ok(last.map_or(0, |l| l + 1))
+    let start = log.start_ns();
+    let (channels, _) = log.channels()?;
+    let is_timing = |t: &str| t.starts_with("/rexy/") && t.ends_with("/timing");
+    let last = channels.iter().filter(|c| is_timing(&c.topic)).filter_map(|c| c.last_ns).max();
+    Ok(last.map_or(0, |l| l.saturating_sub(start) + 1))
 }
 
 #[cfg(test)]

@@ -13,6 +13,7 @@ use crate::{invalid, invalid_err};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use rexy_log::reader::{ChannelInfo, LogFile};
+use rexy_log::recorder::messages::CONST_SUFFIX;
 use rexy_log::replay::{ParamSet, flatten};
 use rexy_runtime::Registry;
 use serde_json::Value as J;
@@ -128,7 +129,7 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
     let ch = channels(log)?;
     let (mode, start) = log.run_mode().unwrap_or_else(|| ("unknown".into(), 0));
     let stats = log.stats();
-    let files = log.files();
+    let files = log.file_list();
     let diagram = log.diagram().ok().map(|(p, _)| p.display().to_string());
     if as_json {
         let v = serde_json::json!({
@@ -142,7 +143,7 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
                 "schema_encoding": c.schema_encoding, "count": c.count,
                 "first_ns": c.first_ns, "last_ns": c.last_ns,
             })).collect::<Vec<_>>(),
-            "files": files.iter().map(|f| serde_json::json!({"name": f.name, "bytes": f.data.len()})).collect::<Vec<_>>(),
+            "files": files.iter().map(|f| serde_json::json!({"name": f.name, "bytes": f.bytes})).collect::<Vec<_>>(),
             "stats": stats,
         });
         outln!("{}", serde_json::to_string_pretty(&v)?);
@@ -172,7 +173,7 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
         outln!();
         outln!("recorded files:");
         for f in &files {
-            outln!("  {} ({} bytes, {})", f.name, f.data.len(), f.media_type);
+            outln!("  {} ({} bytes, {})", f.name, f.bytes, f.media_type);
         }
     }
     outln!();
@@ -222,9 +223,22 @@ fn info(log: &LogFile, as_json: bool) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The constant channel of the block whose per-tick topic is `topic` (`{topic}/const`).
+fn const_channel<'c>(ch: &'c [ChannelInfo], topic: &str) -> Option<&'c ChannelInfo> {
+    ch.iter().find(|c| c.topic.strip_suffix(CONST_SUFFIX) == Some(topic))
+}
+
+/// True for a block's constant channel: its one message holds outputs that never change.
+fn is_const_channel(c: &ChannelInfo) -> bool {
+    c.topic.ends_with(CONST_SUFFIX) && c.schema_name.starts_with("rexy.") && c.schema_name.ends_with(".const")
+}
+
 fn require_topic(ch: &[ChannelInfo], topic: &str) -> anyhow::Result<()> {
     if ch.iter().any(|c| c.topic == topic) {
         return Ok(());
+    }
+    if let Some(c) = const_channel(ch, topic) {
+        return Err(invalid(format!("`{topic}` has only constant outputs: they are recorded once, on `{}`", c.topic)));
     }
     let names: Vec<&str> = ch.iter().map(|c| c.topic.as_str()).collect();
     let hint = rexy_runtime::registry::closest(topic, names.iter().copied())
@@ -234,7 +248,12 @@ fn require_topic(ch: &[ChannelInfo], topic: &str) -> anyhow::Result<()> {
 }
 
 fn print(log: &LogFile, topic: &str, limit: Option<usize>) -> anyhow::Result<ExitCode> {
-    require_topic(&channels(log)?, topic)?;
+    let ch = channels(log)?;
+    require_topic(&ch, topic)?;
+    if let Some(c) = const_channel(&ch, topic) {
+        let keys = schema_columns(&c.schema).map(|k| roots(&k).join(", ")).unwrap_or_default();
+        eprintln!("note: the constant outputs of `{topic}` ({keys}) are recorded once, on `{}`", c.topic);
+    }
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     let mut n = 0usize;
@@ -353,16 +372,38 @@ fn schema_columns(schema: &[u8]) -> Option<Vec<String>> {
     Some(out)
 }
 
-/// `/fast/JOG.Q[0]` -> (`/fast/JOG`, `Q[0]`): the longest topic that prefixes the field.
+/// The port names of flattened columns (`Q[0]`, `Q[1]`, `T_eb[0][0]` -> `Q`, `T_eb`).
+fn roots(columns: &[String]) -> Vec<&str> {
+    let mut out: Vec<&str> = Vec::new();
+    for c in columns {
+        let r = c.split(['[', '.']).next().unwrap_or(c);
+        if !out.contains(&r) {
+            out.push(r);
+        }
+    }
+    out
+}
+
+/// `/fast/JOG.Q[0]` -> (`/fast/JOG`, `Q[0]`): the longest topic that prefixes the field. A
+/// block's constant outputs are named as its other outputs (`/fast/JOG.DHpar[0][1]`) and found
+/// on its constant channel (`/fast/JOG/const`), which may also be named itself.
 fn split_field<'a>(ch: &[ChannelInfo], spec: &'a str) -> anyhow::Result<(String, &'a str)> {
-    let best = ch
-        .iter()
-        .filter(|c| {
-            spec.len() > c.topic.len() + 1 && spec.starts_with(&c.topic) && spec.as_bytes()[c.topic.len()] == b'.'
-        })
-        .max_by_key(|c| c.topic.len());
+    let prefixes =
+        |name: &str| spec.len() > name.len() + 1 && spec.starts_with(name) && spec.as_bytes()[name.len()] == b'.';
+    let has_root = |c: &ChannelInfo, path: &str| {
+        let root = path.split(['[', '.']).next().unwrap_or(path);
+        schema_columns(&c.schema).is_some_and(|cols| roots(&cols).contains(&root))
+    };
+    // (channel, the name it is known by here): every topic, and each constant channel by its
+    // block's topic too.
+    let names = ch.iter().map(|c| (c, c.topic.as_str())).chain(
+        ch.iter().filter(|c| is_const_channel(c)).filter_map(|c| c.topic.strip_suffix(CONST_SUFFIX).map(|b| (c, b))),
+    );
+    let best = names
+        .filter(|(_, name)| prefixes(name))
+        .max_by_key(|(c, name)| (name.len(), has_root(c, &spec[name.len() + 1..])));
     match best {
-        Some(c) => Ok((c.topic.clone(), &spec[c.topic.len() + 1..])),
+        Some((c, name)) => Ok((c.topic.clone(), &spec[name.len() + 1..])),
         None => Err(invalid(format!(
             "`{spec}`: give TOPIC.FIELD with a topic of the log, for example `{}.y`; `rexy replay info LOG` lists the topics",
             ch.iter().find(|c| !c.topic.starts_with("/rexy/")).map(|c| c.topic.as_str()).unwrap_or("/task/block")
@@ -371,6 +412,58 @@ fn split_field<'a>(ch: &[ChannelInfo], spec: &'a str) -> anyhow::Result<(String,
 }
 
 type Series = (String, Vec<(f64, f64)>);
+
+/// A series reduced while it is read, so that a plot of a long log takes little memory: the
+/// time range is cut into buckets (two per pixel column) and each keeps its lowest and highest
+/// point and whether it holds a gap (a non-finite value), which draws the same line.
+struct Decimated {
+    name: String,
+    t0: f64,
+    per_s: f64,
+    buckets: Vec<Bucket>,
+}
+
+#[derive(Clone, Copy, Default)]
+struct Bucket {
+    lo: Option<(f64, f64)>,
+    hi: Option<(f64, f64)>,
+    gap: Option<f64>,
+}
+
+impl Decimated {
+    fn new(name: String, (t0, t1): (f64, f64), n: usize) -> Self {
+        let n = n.max(1);
+        Decimated { name, t0, per_s: n as f64 / (t1 - t0).max(1e-9), buckets: vec![Bucket::default(); n] }
+    }
+
+    fn push(&mut self, t: f64, y: f64) {
+        let i = (((t - self.t0) * self.per_s).max(0.0) as usize).min(self.buckets.len() - 1);
+        let b = &mut self.buckets[i];
+        if !y.is_finite() {
+            b.gap.get_or_insert(t);
+            return;
+        }
+        if b.lo.is_none_or(|p| y < p.1) {
+            b.lo = Some((t, y));
+        }
+        if b.hi.is_none_or(|p| y > p.1) {
+            b.hi = Some((t, y));
+        }
+    }
+
+    /// The points in time order, a gap as a NaN point.
+    fn series(self) -> Series {
+        let mut pts = Vec::new();
+        for b in self.buckets {
+            let mut here: Vec<(f64, f64)> = b.lo.into_iter().chain(b.hi).collect();
+            here.extend(b.gap.map(|t| (t, f64::NAN)));
+            here.sort_by(|a, b| a.0.total_cmp(&b.0));
+            here.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1);
+            pts.extend(here);
+        }
+        (self.name, pts)
+    }
+}
 
 fn plot(
     log: &LogFile,
@@ -394,18 +487,29 @@ fn plot(
         return Err(invalid(format!("--out {}: give a .png or .svg file", out.display())));
     }
     let ch = channels(log)?;
-    let start = log.run_mode().map(|(_, s)| s).unwrap_or(0);
+    let start = log.start_ns();
     let wanted: Vec<(String, String)> =
         fields.iter().map(|f| split_field(&ch, f).map(|(t, p)| (t, p.to_string()))).collect::<anyhow::Result<_>>()?;
+    // The time range drawn: the options, or the wanted topics' first message to the log's last.
+    let secs_of = |ns: u64| ns.saturating_sub(start) as f64 * 1e-9;
+    let first =
+        ch.iter().filter(|c| wanted.iter().any(|w| w.0 == c.topic)).filter_map(|c| c.first_ns).min().map(secs_of);
+    let last = ch.iter().filter_map(|c| c.last_ns).max().map(secs_of);
+    let range = (from.or(first).unwrap_or(0.0), to.or(last).unwrap_or(1.0));
+    let buckets = 2 * size.0 as usize;
+    let constant: Vec<bool> =
+        wanted.iter().map(|(t, _)| ch.iter().any(|c| c.topic == *t && is_const_channel(c))).collect();
     // One entry per requested field; a field naming an array expands to its elements.
-    let mut series: Vec<Vec<Series>> = vec![Vec::new(); wanted.len()];
+    let mut series: Vec<Vec<Decimated>> = (0..wanted.len()).map(|_| Vec::new()).collect();
     let mut flat = Vec::new();
     log.for_each_message(|m| {
-        let t = m.log_time.saturating_sub(start) as f64 * 1e-9;
-        if from.is_some_and(|f| t < f) || to.is_some_and(|e| t > e) {
+        let t = secs_of(m.log_time);
+        if !wanted.iter().any(|(topic, _)| topic == m.topic) {
             return Ok(());
         }
-        if !wanted.iter().any(|(topic, _)| topic == m.topic) {
+        // A constant (its one message at the first tick) is drawn across the whole range.
+        let is_const = wanted.iter().zip(&constant).any(|((topic, _), c)| *c && topic == m.topic);
+        if !is_const && (from.is_some_and(|f| t < f) || to.is_some_and(|e| t > e)) {
             return Ok(());
         }
         let Ok(v) = serde_json::from_slice::<J>(m.data) else { return Ok(()) };
@@ -423,20 +527,29 @@ fn plot(
                     continue;
                 }
                 if series[i].len() <= k {
-                    series[i].push((format!("{topic}.{name}"), Vec::new()));
+                    let label = match topic.strip_suffix(CONST_SUFFIX) {
+                        Some(block) if constant[i] => format!("{block}.{name} (constant)"),
+                        _ => format!("{topic}.{name}"),
+                    };
+                    series[i].push(Decimated::new(label, range, buckets));
                 }
                 let y = match leaf {
                     J::Bool(b) => f64::from(u8::from(*b)),
                     J::Number(n) => n.as_f64().unwrap_or(f64::NAN),
                     _ => f64::NAN, // null (non-finite): a gap
                 };
-                series[i][k].1.push((t, y));
+                if constant[i] {
+                    series[i][k].push(t.max(range.0), y);
+                    series[i][k].push(range.1.max(t), y);
+                } else {
+                    series[i][k].push(t, y);
+                }
                 k += 1;
             }
             if k == 0 {
                 // The field is absent from this message (a non-finite scalar): a gap.
                 for se in &mut series[i] {
-                    se.1.push((t, f64::NAN));
+                    se.push(t, f64::NAN);
                 }
             }
         }
@@ -451,7 +564,7 @@ fn plot(
             )));
         }
     }
-    let all: Vec<Series> = series.into_iter().flatten().collect();
+    let all: Vec<Series> = series.into_iter().flatten().map(Decimated::series).collect();
     let title =
         title.unwrap_or_else(|| log.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default());
     if ext.as_deref() == Some("svg") {
@@ -562,6 +675,9 @@ fn rerun(log: &LogFile, sets: &[String], out: Option<PathBuf>, registry: &Regist
         let _ = std::fs::remove_file(&path);
     }
     let report = r?;
+    if let Some(u) = &report.unfinished {
+        outln!("{}: {u}", log.path.display());
+    }
     match &report.difference {
         None => {
             outln!(

@@ -9,7 +9,7 @@
 
 use crate::{invalid, invalid_err};
 use rexy_log::reader::LogFile;
-use rexy_log::replay::{Difference, ParamSet, ReplayError, apply_sets, compare, log_duration};
+use rexy_log::replay::{Difference, ParamSet, ReplayError, Unfinished, apply_sets, compare, log_duration};
 use rexy_log::{LogOptions, McapRecorder};
 use rexy_runtime::Registry;
 use rexy_runtime::diagram::{Plan, load_file, load_str};
@@ -119,10 +119,13 @@ pub struct RerunReport {
     pub messages: u64,
     pub topics: usize,
     pub difference: Option<Difference>,
+    /// The original log is unfinished: it was compared up to where it ends.
+    pub unfinished: Option<Unfinished>,
 }
 
 /// Re-runs the diagram stored in `log` (with `sets` applied) in simulated time for the log's
-/// duration, writing the new log to `out`, and compares the two logs bit for bit. Bad input is
+/// duration, writing the new log to `out`, and compares the two logs bit for bit (an
+/// unfinished log up to its last complete tick of each task). Bad input is
 /// [`Invalid`](crate::Invalid); a run that fails is `the re-run failed: ...`.
 pub fn rerun(log: &LogFile, registry: &Registry, sets: &[ParamSet], out: &Path) -> anyhow::Result<RerunReport> {
     let duration_ns = log_duration(log).map_err(invalid_err)?;
@@ -141,6 +144,12 @@ pub fn rerun(log: &LogFile, registry: &Registry, sets: &[ParamSet], out: &Path) 
         .run(registry, &mut ())
         .map_err(|e| if e.is::<crate::Invalid>() { e } else { e.context("the re-run failed") })?;
     let new = LogFile::open(out).map_err(invalid_err)?;
-    let (difference, messages, topics) = compare(log, &new, duration_ns).map_err(invalid_err)?;
-    Ok(RerunReport { duration_ns, messages, topics, difference })
+    let c = compare(log, &new, duration_ns).map_err(invalid_err)?;
+    Ok(RerunReport {
+        duration_ns,
+        messages: c.messages,
+        topics: c.topics,
+        difference: c.difference,
+        unfinished: c.unfinished,
+    })
 }

@@ -116,6 +116,9 @@ impl Logger {
             self.fail(e);
             return;
         }
+        for n in self.enc.take_notices() {
+            self.event(n.task, n.t_ns, n.text);
+        }
         if self.sim && s.info.t_ns >= self.next_flush_t {
             while self.next_flush_t <= s.info.t_ns {
                 self.next_flush_t += self.flush_period_ns;

@@ -3,7 +3,13 @@
 //! logger writes them to a file; a live view sends the very same messages (same topics,
 //! schemas and log times) by implementing [`MessageSink`] over its connection.
 //!
-//! - one channel per block, `/{task}/{block}`, schema `rexy.{TYPE}` (its outputs, typed);
+//! - one channel per block, `/{task}/{block}`, schema `rexy.{TYPE}` (its outputs, typed), one
+//!   message per execution;
+//! - the block's constant outputs (those its spec declares constant: robot tables, a constant
+//!   block's value) instead once, on `/{task}/{block}/const`, schema `rexy.{TYPE}.const`, at
+//!   the block's first tick; the per-tick messages and schema leave them out, and a block with
+//!   only constant outputs has no per-tick channel. A constant that changes all the same is
+//!   reported as a [`Notice`] (the log keeps its first value);
 //! - one timing channel per task, `/rexy/{task}/timing`, schema `rexy.TaskTiming`;
 //! - the events channel `/rexy/events` (faults), schema `rexy.Event`;
 //! - for blocks with a scene extension, `foxglove.FrameTransform` on `/{task}/{block}/tf/{child}`
@@ -32,6 +38,19 @@ pub fn block_topic(task: &str, block: &str) -> String {
     format!("/{task}/{block}")
 }
 
+/// The suffix of a block's constant channel: `/{task}/{block}/const`.
+pub const CONST_SUFFIX: &str = "/const";
+
+/// The channel of a block's constant outputs, recorded once.
+pub fn const_topic(task: &str, block: &str) -> String {
+    format!("/{task}/{block}{CONST_SUFFIX}")
+}
+
+/// True when output `name` of `b` is declared constant for the whole run.
+pub fn is_constant(b: &BlockLayout, name: &str) -> bool {
+    b.spec.outputs.iter().any(|p| p.name == name && p.constant)
+}
+
 /// The timing channel of a task.
 pub fn timing_topic(task: &str) -> String {
     format!("/rexy/{task}/timing")
@@ -48,16 +67,18 @@ pub fn scene_topic(task: &str, block: &str) -> String {
     format!("/{task}/{block}/scene")
 }
 
-/// The schema name of a block type's messages.
-pub fn block_schema_name(type_name: &str) -> String {
-    format!("rexy.{type_name}")
+/// The schema name of a block type's messages (`constant`: of its constant outputs' message).
+pub fn block_schema_name(type_name: &str, constant: bool) -> String {
+    if constant { format!("rexy.{type_name}.const") } else { format!("rexy.{type_name}") }
 }
 
-/// The JSON Schema of a block's messages: its outputs with their types, docs and units.
-pub fn block_schema(b: &BlockLayout) -> Vec<u8> {
+/// The JSON Schema of a block's per-tick messages (`constant` false) or of its one message of
+/// constant outputs (`constant` true): those outputs with their types, docs and units.
+pub fn block_schema(b: &BlockLayout, constant: bool) -> Vec<u8> {
     let ports: Vec<PortSchema<'_>> = b
         .outputs
         .iter()
+        .filter(|(name, _)| is_constant(b, name) == constant)
         .map(|(name, ty)| {
             let spec = b.spec.outputs.iter().find(|p| p.name == *name);
             let description = match spec {
@@ -68,7 +89,7 @@ pub fn block_schema(b: &BlockLayout) -> Vec<u8> {
             PortSchema { name, ty: *ty, description }
         })
         .collect();
-    json::block_schema(&block_schema_name(b.type_name), b.spec.summary, &ports)
+    json::block_schema(&block_schema_name(b.type_name, constant), b.spec.summary, &ports)
 }
 
 /// The log time of nominal time 0: 0 in simulated time, the wall-clock start in real time.
@@ -106,11 +127,13 @@ pub trait MessageSink {
     ) -> Result<(), Self::Error>;
 }
 
-/// One output port: its `"name":` bytes, type and offset into the sample data.
+/// One output port: its `"name":` bytes, type and offset into the sample data, and whether it
+/// is constant (recorded once).
 pub(super) struct PortEnc {
     pub key: Vec<u8>,
     pub ty: SignalType,
     pub offset: usize,
+    pub constant: bool,
 }
 
 impl PortEnc {
@@ -122,10 +145,30 @@ impl PortEnc {
 }
 
 struct BlockEnc<C> {
-    channel: C,
+    name: String,
+    /// The per-tick channel (none when every output is constant).
+    channel: Option<C>,
+    /// Executions so far (the per-tick and scene messages' sequence).
     seq: u32,
+    /// The constant outputs' channel (none without constant outputs).
+    const_channel: Option<C>,
+    /// The constant outputs' bits at the first tick, in port order (sized at start).
+    first: Vec<u64>,
+    /// A constant output changed (reported once).
+    broken: bool,
+    /// Every output, constant or not (the scene extension sees them all).
     ports: Vec<PortEnc>,
     scene: Option<SceneEnc<C>>,
+}
+
+/// Something the encoder found that the run should be told about, as an event: a block whose
+/// constant output changed. The MCAP logger writes it on the events channel like the tasks'
+/// events; `task` is the index in the layout, `t_ns` the nominal time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Notice {
+    pub task: usize,
+    pub t_ns: u64,
+    pub text: String,
 }
 
 struct TaskEnc<C> {
@@ -142,11 +185,13 @@ pub struct Encoder<C> {
     events: C,
     events_seq: u32,
     buf: Vec<u8>,
+    notices: Vec<Notice>,
 }
 
 impl<C: Copy> Encoder<C> {
     /// Announces every channel known before the first tick on `sink`: task by task, each
-    /// block's then the task's timing channel; then the events channel. `scene_period_ns`:
+    /// block's (its per-tick channel, then its constant channel), then the task's timing
+    /// channel; then the events channel. `scene_period_ns`:
     /// scene extensions are called at most once per this much of a task's time.
     pub fn new<S: MessageSink<Channel = C>>(
         run: &RunLayout,
@@ -159,24 +204,40 @@ impl<C: Copy> Encoder<C> {
             let mut fields = fields.into_iter();
             let mut blocks = Vec::with_capacity(task.blocks.len());
             for b in &task.blocks {
-                let schema = block_schema(b);
-                let topic = block_topic(&task.name, &b.name);
-                let schema_name = block_schema_name(b.type_name);
-                let channel =
-                    sink.add_channel(&ChannelDef { topic: &topic, schema_name: &schema_name, schema: &schema })?;
-                let ports = b
+                let ports: Vec<PortEnc> = b
                     .outputs
                     .iter()
                     .zip(fields.by_ref())
                     .map(|((name, ty), f)| {
                         let mut key = Vec::new();
                         json::push_key(&mut key, name);
-                        PortEnc { key, ty: *ty, offset: f.offset }
+                        PortEnc { key, ty: *ty, offset: f.offset, constant: is_constant(b, name) }
                     })
                     .collect();
+                let n_const = ports.iter().filter(|p| p.constant).count();
+                let mut announce = |constant: bool| {
+                    let topic =
+                        if constant { const_topic(&task.name, &b.name) } else { block_topic(&task.name, &b.name) };
+                    let schema_name = block_schema_name(b.type_name, constant);
+                    let schema = block_schema(b, constant);
+                    sink.add_channel(&ChannelDef { topic: &topic, schema_name: &schema_name, schema: &schema })
+                };
+                // A block without outputs keeps its per-tick channel: it records the executions.
+                let channel = if n_const < ports.len() || ports.is_empty() { Some(announce(false)?) } else { None };
+                let const_channel = if n_const > 0 { Some(announce(true)?) } else { None };
+                let const_scalars = ports.iter().filter(|p| p.constant).map(|p| p.ty.scalar_count()).sum();
                 let every = scene_period_ns.div_ceil(task.period_ns.max(1)).max(1);
                 let scene = b.scene.map(|f| SceneEnc::new(&task.name, &b.name, f, every, &b.outputs));
-                blocks.push(BlockEnc { channel, seq: 0, ports, scene });
+                blocks.push(BlockEnc {
+                    name: b.name.clone(),
+                    channel,
+                    seq: 0,
+                    const_channel,
+                    first: Vec::with_capacity(const_scalars),
+                    broken: false,
+                    ports,
+                    scene,
+                });
             }
             let timing = sink.add_channel(&ChannelDef {
                 topic: &timing_topic(&task.name),
@@ -190,7 +251,14 @@ impl<C: Copy> Encoder<C> {
             schema_name: EVENT_SCHEMA_NAME,
             schema: EVENT_SCHEMA.as_bytes(),
         })?;
-        Ok(Encoder { start_ns: log_start_ns(run), tasks, events, events_seq: 0, buf: Vec::with_capacity(4096) })
+        Ok(Encoder {
+            start_ns: log_start_ns(run),
+            tasks,
+            events,
+            events_seq: 0,
+            buf: Vec::with_capacity(4096),
+            notices: Vec::new(),
+        })
     }
 
     /// The log time of nominal time 0.
@@ -203,16 +271,40 @@ impl<C: Copy> Encoder<C> {
         self.tasks.get(task).map(|t| t.name.as_str())
     }
 
-    /// Writes one tick: every block's outputs (and its scene, when due), then the task's timing.
+    /// Notices found while encoding since the last call (a constant output that changed).
+    pub fn take_notices(&mut self) -> Vec<Notice> {
+        std::mem::take(&mut self.notices)
+    }
+
+    /// Writes one tick: every block's outputs (its constant outputs at its first tick only; its
+    /// scene, when due), then the task's timing.
     pub fn tick<S: MessageSink<Channel = C>>(&mut self, sink: &mut S, s: &Sample) -> Result<(), S::Error> {
         let t = self.start_ns + s.info.t_ns;
         let Some(task) = self.tasks.get_mut(s.task) else { return Ok(()) };
         let buf = &mut self.buf;
         for b in &mut task.blocks {
-            push_block(buf, &b.ports, &s.data);
             let seq = b.seq;
             b.seq = seq.wrapping_add(1);
-            sink.write(b.channel, seq, t, buf)?;
+            if let Some(channel) = b.const_channel {
+                if seq == 0 {
+                    push_block(buf, &b.ports, &s.data, true);
+                    sink.write(channel, 0, t, buf)?;
+                    for p in b.ports.iter().filter(|p| p.constant) {
+                        b.first.extend_from_slice(p.bits(&s.data));
+                    }
+                } else if !b.broken && !same_constants(&b.ports, &s.data, &b.first) {
+                    b.broken = true;
+                    self.notices.push(Notice {
+                        task: s.task,
+                        t_ns: s.info.t_ns,
+                        text: broken_promise(&task.name, b, s.info.t_ns),
+                    });
+                }
+            }
+            if let Some(channel) = b.channel {
+                push_block(buf, &b.ports, &s.data, false);
+                sink.write(channel, seq, t, buf)?;
+            }
             if let Some(scene) = b.scene.as_mut() {
                 scene.tick(sink, &b.ports, &s.data, b.seq, t)?;
             }
@@ -257,13 +349,43 @@ impl<C: Copy> Encoder<C> {
     }
 }
 
+/// True when the constant ports' bits in `data` are `first` (their bits at the first tick).
+fn same_constants(ports: &[PortEnc], data: &[u64], first: &[u64]) -> bool {
+    let mut at = 0;
+    for p in ports.iter().filter(|p| p.constant) {
+        let bits = p.bits(data);
+        if first.get(at..at + bits.len()) != Some(bits) {
+            return false;
+        }
+        at += bits.len();
+    }
+    true
+}
+
+#[cold]
+fn broken_promise<C>(task: &str, b: &BlockEnc<C>, t_ns: u64) -> String {
+    let names: Vec<String> = b
+        .ports
+        .iter()
+        .filter(|p| p.constant)
+        .map(|p| String::from_utf8_lossy(&p.key).trim_end_matches(':').trim_matches('"').to_string())
+        .collect();
+    format!(
+        "block `{task}.{}`: an output its type declares constant ({}) changed at t = {:.6} s; the log holds its value at the first tick only",
+        b.name,
+        names.join(", "),
+        t_ns as f64 * 1e-9
+    )
+}
+
 /// Writes one block's message into `buf` (cleared first): `{"port":value,...}` from the raw
-/// bits of a sample. A scalar real that is not finite is left out (JSON has no NaN; json.rs).
-pub(super) fn push_block(buf: &mut Vec<u8>, ports: &[PortEnc], data: &[u64]) {
+/// bits of a sample, with its constant ports (`constant` true) or its other ports. A scalar
+/// real that is not finite is left out (JSON has no NaN; json.rs).
+pub(super) fn push_block(buf: &mut Vec<u8>, ports: &[PortEnc], data: &[u64], constant: bool) {
     buf.clear();
     buf.push(b'{');
     let mut first = true;
-    for p in ports {
+    for p in ports.iter().filter(|p| p.constant == constant) {
         let bits = p.bits(data);
         if p.ty == SignalType::Real && !bits.first().is_some_and(|b| f64::from_bits(*b).is_finite()) {
             continue;

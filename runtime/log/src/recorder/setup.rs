@@ -1,7 +1,7 @@
 //! The MCAP file before the first tick: opening it (header written), then, when the run's
 //! layout arrives, the records that make a log self-contained: `rexy.run` (mode, start, tick),
-//! `rexy.diagram` (path and TOML), every loaded file as an attachment and `rexy.files` naming
-//! them. And the writer as a [`MessageSink`], through which the encoder announces the channels.
+//! `rexy.diagram` (path and TOML), every loaded file as an attachment (once, however many
+//! blocks loaded it) and `rexy.files` naming them. And the writer as a [`MessageSink`], through which the encoder announces the channels.
 
 use super::messages::{ChannelDef, MessageSink};
 use super::{META_DIAGRAM, META_FILES, META_RUN};
@@ -45,7 +45,14 @@ pub(super) fn write_run(w: &mut McapWriter, run: &RunLayout, start_ns: u64) -> R
     diagram.insert("toml".to_string(), run.diagram_toml.clone());
     w.write_metadata(&Metadata { name: META_DIAGRAM.into(), metadata: diagram })?;
     let mut files = BTreeMap::new();
+    let mut attached: Vec<(&str, &[u8])> = Vec::with_capacity(run.files.len());
     for f in &run.files {
+        // A file several blocks load (a robot's DH table, read by JOG and critFcn) is attached
+        // once: the same name with the same contents.
+        if attached.contains(&(f.name.as_str(), f.contents.as_slice())) {
+            continue;
+        }
+        attached.push((&f.name, &f.contents));
         files.insert(f.name.clone(), f.path.display().to_string());
         let media = if f.name.to_ascii_lowercase().ends_with(".csv") { "text/csv" } else { "application/octet-stream" };
         w.attach(&Attachment {

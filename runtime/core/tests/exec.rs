@@ -77,7 +77,8 @@ fn sim_handoff_reader_sees_completed_writer_ticks() {
 fn two_sim_runs_match_exactly() {
     let (a, ta) = sim(TWO_TASKS, 3.0);
     let (b, tb) = sim(TWO_TASKS, 3.0);
-    assert_eq!(a.tasks, b.tasks);
+    // The same but for what measures the machine (execution times of tasks and blocks).
+    assert_eq!(a.without_machine_times().tasks, b.without_machine_times().tasks);
     let (ta, tb) = (ta.lock().unwrap(), tb.lock().unwrap());
     assert_eq!(ta.len(), tb.len());
     assert!(ta.iter().zip(tb.iter()).all(|(x, y)| x == y));

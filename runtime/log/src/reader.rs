@@ -104,7 +104,7 @@ impl LogFile {
         let mut f = File::open(path).map_err(io)?;
         let len = f.metadata().map_err(io)?.len();
         let mut magic = [0u8; 8];
-        if f.read_exact(&mut magic).is_err() || &magic != mcap::MAGIC {
+        if f.read_exact(&mut magic).is_err() || magic != *mcap::MAGIC {
             return Err(LogError::Format {
                 path: path.to_path_buf(),
                 msg: "not an MCAP file (it does not start with the MCAP magic bytes)".into(),

@@ -135,10 +135,47 @@ impl Cut {
     }
 }
 
-fn data_hash(data: &[u8]) -> u64 {
+/// The hash of a message's bytes; a scene message's with its timestamps made relative to the
+/// log's start ([`relative_stamps`]).
+fn data_hash(topic: &str, data: &[u8], start: u64) -> u64 {
     let mut h = DefaultHasher::new();
-    h.write(data);
+    match relative_stamps(topic, data, start) {
+        Some(v) => h.write(v.to_string().as_bytes()),
+        None => h.write(data),
+    }
     h.finish()
+}
+
+/// Scene messages (`/{task}/{block}/tf/...`, `/{task}/{block}/scene`) carry their log time
+/// inside, as Foxglove `timestamp` objects: a real-time log's are wall-clock instants, a
+/// re-run's start at 0. Such a message with its timestamps made relative to the log's start
+/// (`None` for every other message, compared as it is).
+fn relative_stamps(topic: &str, data: &[u8], start: u64) -> Option<J> {
+    if topic.matches('/').count() < 3 || !data.windows(11).any(|w| w == b"\"timestamp\"") {
+        return None;
+    }
+    fn walk(v: &mut J, start: u64) {
+        match v {
+            J::Object(m) => {
+                for (k, x) in m.iter_mut() {
+                    if k == "timestamp"
+                        && let (Some(sec), Some(nsec)) =
+                            (x.get("sec").and_then(J::as_u64), x.get("nsec").and_then(J::as_u64))
+                    {
+                        let t = (sec * 1_000_000_000 + nsec).saturating_sub(start);
+                        *x = serde_json::json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
+                    } else {
+                        walk(x, start);
+                    }
+                }
+            }
+            J::Array(a) => a.iter_mut().for_each(|x| walk(x, start)),
+            _ => {}
+        }
+    }
+    let mut v: J = serde_json::from_slice(data).ok()?;
+    walk(&mut v, start);
+    Some(v)
 }
 
 fn chain(prev: u64, t: u64, data: u64) -> u64 {
@@ -219,9 +256,9 @@ fn digest(log: &LogFile, cut: &Cut, windows: BTreeMap<String, Window>) -> Result
                 d.ends.insert(task.to_string(), t);
             }
             Role::Task(task) if timed.contains(task) => {
-                pending.entry(task.to_string()).or_default().push((m.topic.to_string(), t, data_hash(m.data)));
+                pending.entry(task.to_string()).or_default().push((m.topic.to_string(), t, data_hash(m.topic, m.data, start)));
             }
-            Role::Task(_) | Role::Events => d.commit(m.topic, t, data_hash(m.data)),
+            Role::Task(_) | Role::Events => d.commit(m.topic, t, data_hash(m.topic, m.data, start)),
         }
         Ok(())
     })?;
@@ -333,8 +370,12 @@ pub fn compare(original: &LogFile, rerun: &LogFile, until_ns: u64) -> Result<Com
         let d = Difference { topic, field: "(message)".into(), t_ns: 0, original: "-".into(), rerun: "-".into() };
         return Ok(report(Some(d)));
     };
-    let ma = nth_message(original, &topic, i)?;
-    let mb = nth_message(rerun, &topic, i)?;
+    // Scene messages' timestamps relative to each log's start, as they were hashed.
+    let relative = |m: Option<Vec<u8>>, start: u64| {
+        m.map(|m| relative_stamps(&topic, &m, start).map(|v| v.to_string().into_bytes()).unwrap_or(m))
+    };
+    let ma = relative(nth_message(original, &topic, i)?, original.start_ns());
+    let mb = relative(nth_message(rerun, &topic, i)?, rerun.start_ns());
     let (field, o, r) = match (&ma, &mb) {
         (Some(a), Some(b)) => {
             // Same bytes but different time: the message moved.

@@ -86,7 +86,10 @@ macro_rules! out {
 }
 
 mod diagram_cmds;
+pub mod live;
+mod live_alias;
 mod new_block;
+mod pendant;
 pub mod registry;
 mod replay;
 mod robot_cmds;
@@ -150,6 +153,8 @@ enum Cmd {
     Bench(robot_cmds::BenchCmd),
     /// Inspect, export, plot and re-run MCAP logs.
     Replay(replay::ReplayArgs),
+    /// Jog a live run (`rexy run ... --live`) from the keyboard: a terminal teach pendant.
+    Pendant(pendant::PendantArgs),
     /// Write a plugin crate with one block type NAME (y = gain * u) into DIR.
     NewBlock(new_block::NewBlockArgs),
 }
@@ -181,6 +186,7 @@ pub fn main_with(register: impl FnOnce(&mut Registry)) -> ExitCode {
         Cmd::Ik(a) => robot_cmds::ik(a),
         Cmd::Bench(c) => robot_cmds::bench(c),
         Cmd::Replay(a) => replay::replay(a, &registry),
+        Cmd::Pendant(a) => pendant::pendant(a),
         Cmd::NewBlock(a) => new_block::new_block(a, &registry),
     });
     match result {

@@ -684,6 +684,17 @@ fn rerun(log: &LogFile, sets: &[String], out: Option<PathBuf>, registry: &Regist
         let _ = std::fs::remove_file(&path);
     }
     let report = r?;
+    if report.messages == 0 {
+        // A damaged first chunk (or an empty log): no message at all, so nothing was compared.
+        let why = match &report.unfinished {
+            Some(u) => format!("the log is unfinished ({}) and holds no complete tick", u.why),
+            None => "the log holds no messages".into(),
+        };
+        return Err(invalid(format!(
+            "{}: nothing could be compared: {why}; re-run a log that holds at least one complete tick",
+            log.path.display()
+        )));
+    }
     if let Some(u) = &report.unfinished {
         outln!("{}: {u}", log.path.display());
     }

@@ -19,14 +19,37 @@ def rexy(*args, **kw):
     return subprocess.run([REXY, *args], capture_output=True, text=True, **kw)
 
 
-def peak_rss_kib(*args):
-    """Runs rexy and returns (exit code, peak resident set of that child alone in KiB)."""
-    p = subprocess.Popen([REXY, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    err = p.stderr.read()
-    _, status, usage = os.wait4(p.pid, 0)
-    p.returncode = os.waitstatus_to_exitcode(status)
-    assert b"panicked" not in err, err[-500:]
-    return p.returncode, usage.ru_maxrss
+# fork + exec + wait4 from a small C process: getrusage of a child of Python itself would
+# include the forking Python's own peak, which Linux carries across exec.
+PEAK_C = r"""
+#include <stdio.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+int main(int argc, char **argv) {
+    pid_t pid = fork();
+    if (pid == 0) { execv(argv[1], argv + 1); _exit(127); }
+    int status; struct rusage ru;
+    if (wait4(pid, &status, 0, &ru) < 0) return 126;
+    fprintf(stderr, "peak_rss_kib %ld\n", ru.ru_maxrss);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 125;
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def peak_tool(tmp_path_factory):
+    d = tmp_path_factory.mktemp("peak")
+    (d / "peak.c").write_text(PEAK_C)
+    subprocess.run(["cc", "-O", "-o", str(d / "peak"), str(d / "peak.c")], check=True)
+    return d / "peak"
+
+
+def peak_rss_kib(tool, *args):
+    """Runs rexy and returns (exit code, its peak resident set in KiB)."""
+    r = subprocess.run([str(tool), REXY, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    assert "panicked" not in r.stderr, r.stderr[-500:]
+    return r.returncode, int(r.stderr.rsplit("peak_rss_kib ", 1)[1])
 
 
 @pytest.fixture(scope="module")
@@ -44,12 +67,12 @@ def logs(tmp_path_factory):
 
 
 @pytest.mark.parametrize("cmd", ["info", "rerun"])
-def test_peak_memory_does_not_grow_with_the_file(logs, cmd):
+def test_peak_memory_does_not_grow_with_the_file(logs, peak_tool, cmd):
     small, large = logs
     assert large.stat().st_size > 5 * small.stat().st_size
     figures = []
     for log in (small, large):
-        code, kib = peak_rss_kib("replay", cmd, str(log))
+        code, kib = peak_rss_kib(peak_tool, "replay", cmd, str(log))
         assert code == 0, (cmd, log)
         figures.append((log.stat().st_size, kib))
     print(f"replay {cmd}: (file bytes, peak RSS KiB) = {figures}")

@@ -256,7 +256,11 @@ fn digest(log: &LogFile, cut: &Cut, windows: BTreeMap<String, Window>) -> Result
                 d.ends.insert(task.to_string(), t);
             }
             Role::Task(task) if timed.contains(task) => {
-                pending.entry(task.to_string()).or_default().push((m.topic.to_string(), t, data_hash(m.topic, m.data, start)));
+                pending.entry(task.to_string()).or_default().push((
+                    m.topic.to_string(),
+                    t,
+                    data_hash(m.topic, m.data, start),
+                ));
             }
             Role::Task(_) | Role::Events => d.commit(m.topic, t, data_hash(m.topic, m.data, start)),
         }

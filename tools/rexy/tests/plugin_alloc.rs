@@ -41,7 +41,8 @@ fn plugin_blocks_allocate_nothing_per_tick() {
         [[task.link]]\nfrom = \"s.y\"\nto = [\"p.u\", \"f.scale\", \"n.u\"]\n\
         [[task.link]]\nfrom = \"p.y\"\nto = \"g.u\"\n";
     let plan = load_str(&dir.path().join("t.toml"), text, &registry, &DiskFiles).unwrap_or_else(|e| panic!("{e}"));
-    let mut runners: Vec<TaskRunner> = plan.tasks.into_iter().map(|t| TaskRunner::new(t, Vec::new())).collect();
+    let mut runners: Vec<TaskRunner> =
+        plan.tasks.into_iter().map(|t| TaskRunner::new(t, Vec::new(), rexy_runtime::record::RunMode::Sim)).collect();
     let r = &mut runners[0];
     r.reset();
     r.step_blocks(0, 0);

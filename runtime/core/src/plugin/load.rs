@@ -134,6 +134,8 @@ impl Reader<'_> {
                 default,
                 feedthrough: d.feedthrough,
                 size: self.text(d.size, &what)?,
+                // ABI version 1 carries no constant flag: a plugin's outputs are logged every tick.
+                constant: false,
             });
         }
         Ok(out.leak())

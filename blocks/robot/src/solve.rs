@@ -18,6 +18,7 @@
 // Index loops read like the textbook algorithms they implement.
 #![allow(clippy::needless_range_loop)]
 
+use crate::model::MAX_JOINTS;
 use nalgebra::{Matrix6, SMatrix, SVector, Vector6};
 
 /// Pivots (squared singular-value scale) below this, relative to `max(1, max diag A)`, leave
@@ -255,8 +256,8 @@ pub fn sigma_min<const N: usize>(j: &SMatrix<f64, 6, N>, m: usize) -> f64 {
 }
 
 /// The smallest singular value of `D J W` over the controlled rows whose `row_scale` is
-/// non-zero (`D = diag(row_scale)`, `W = diag(col_scale)`): the exact (symmetric
-/// eigen-decomposition) counterpart of the singularity guard's estimate.
+/// non-zero (`D = diag(row_scale)`, `W = diag(col_scale)`): the exact (singular value
+/// decomposition) counterpart of the singularity guard's estimate.
 pub fn sigma_min_weighted<const N: usize>(
     j: &SMatrix<f64, 6, N>,
     row_scale: &[f64; 6],
@@ -275,12 +276,20 @@ pub fn sigma_min_weighted<const N: usize>(
     if live == 0 {
         return 0.0;
     }
-    let a = js * js.transpose();
-    let e = a.symmetric_eigen();
-    let mut ev: [f64; 6] = [0.0; 6];
-    ev.copy_from_slice(e.eigenvalues.as_slice());
-    ev.sort_by(|x, y| y.total_cmp(x));
-    ev[live - 1].max(0.0).sqrt()
+    if live > N {
+        return 0.0;
+    }
+    // The singular values themselves (not the eigenvalues of `js js^T`, whose square roots lose
+    // half the digits: near a singularity they would resolve `sigma` only to
+    // `sqrt(eps) sigma_max`). Zero rows add zero singular values, so the `live`-th largest is
+    // the smallest of the live rows; zero columns (padding to the largest chain) add none.
+    // Fixed-size: on the stack.
+    let mut padded = SMatrix::<f64, 6, MAX_JOINTS>::zeros();
+    padded.fixed_view_mut::<6, N>(0, 0).copy_from(&js);
+    let mut sv = [0.0f64; 6];
+    sv.copy_from_slice(padded.singular_values().as_slice());
+    sv.sort_by(|x, y| y.total_cmp(x));
+    sv[live - 1].max(0.0)
 }
 
 #[cfg(test)]

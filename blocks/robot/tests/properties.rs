@@ -19,7 +19,9 @@
 //!   below the factor the same state gives with a zero gradient (a clone of the core);
 //! - **null space**: with a zero command the null-space motion moves no controlled DoF.
 //!
-//! 512 cases x 800 samples at 1 kHz = 409,600 samples (`JOG_PROP_STATS=1` prints what was exercised).
+//! 512 cases x 800 samples at 1 kHz = 409,600 samples, a new random seed every run
+//! (`PROPTEST_RNG_SEED=N` repeats one); `JOG_PROP_STATS=1` prints what was exercised,
+//! `JOG_PROP_TRACE=1` adds the last eight samples to a "never deeper" failure.
 
 mod common;
 use common::{Limits, Watch, angle_deg, jog_frame_twist};
@@ -263,6 +265,7 @@ fn run<const N: usize>(c: &Case) -> Result<Seen, TestCaseError> {
     let (mut prev_factor, mut prev2_factor) = (0.0, 0.0);
     let mut prev_jf: Option<SMatrix<f64, 6, N>> = None;
     let mut step = 0usize;
+    let mut hist: std::collections::VecDeque<String> = Default::default();
     'script: for seg in c.script.iter().cycle() {
         for _ in 0..seg.steps {
             if step == STEPS {
@@ -337,6 +340,23 @@ fn run<const N: usize>(c: &Case) -> Result<Seen, TestCaseError> {
             let sigma_mid = sigma_independent(c, &j, &jf_mid, l);
             // "Never deeper" is about the configuration itself: its exact measure.
             let sigma = sigma_independent(c, &j, &jf, l);
+            if std::env::var_os("JOG_PROP_TRACE").is_some() {
+                if hist.len() == 8 {
+                    hist.pop_front();
+                }
+                hist.push_back(format!(
+                    "step {step} st {:?} f {:.6} fs {:.6} sig_out {:.9} sig {:.9} |dq| {:.6e} stop {} dq {:?} q {:?}",
+                    o.status,
+                    o.factor,
+                    o.factor_singularity,
+                    o.sigma_min,
+                    sigma,
+                    o.dq.norm(),
+                    o.singularity_stop,
+                    o.dq.as_slice(),
+                    o.q.as_slice()
+                ));
+            }
             let cfg = JogParams::default();
             // Inside the band the measure is exact; outside it never underestimates.
             prop_assert!(
@@ -359,7 +379,8 @@ fn run<const N: usize>(c: &Case) -> Result<Seen, TestCaseError> {
                     sigma >= prev_sigma * (1.0 - 1e-9) - 1e-12
                         || prev_dq_max < prev2_dq_max
                         || prev_factor < prev2_factor,
-                    "step {step}: below sigma_stop ({prev_sigma}) the robot moved deeper ({sigma}) without braking"
+                    "step {step}: below sigma_stop ({prev_sigma}) the robot moved deeper ({sigma}) without braking\n{}",
+                    hist.iter().cloned().collect::<Vec<_>>().join("\n")
                 );
             }
             let moving = o.dq.iter().any(|v| *v != 0.0);
@@ -433,21 +454,8 @@ fn run<const N: usize>(c: &Case) -> Result<Seen, TestCaseError> {
 static CASES: AtomicUsize = AtomicUsize::new(0);
 static TOTALS: [AtomicUsize; 8] = [const { AtomicUsize::new(0) }; 8];
 
-/// The cases' seed. KNOWN DEFECT (open, issue 8): with random seeds about half of the release
-/// runs here find a robot that the guard lets go slightly deeper below `sigma_stop` (a relative
-/// 1e-5..3e-4 in one sample, "moved deeper without braking"): the guard probes the command's
-/// direction, not the dQ finally sent after joint-limit clipping and acceleration ramps. Until
-/// that is fixed the suite runs a fixed seed, so CI is not a coin toss; set
-/// `PROPTEST_RNG_SEED=N` (or `random`) to explore, as the fix must.
-fn seed() -> proptest::test_runner::RngSeed {
-    match std::env::var_os("PROPTEST_RNG_SEED") {
-        Some(_) => ProptestConfig::default().rng_seed,
-        None => proptest::test_runner::RngSeed::Fixed(1),
-    }
-}
-
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 512, failure_persistence: None, rng_seed: seed(), ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 512, failure_persistence: None, ..ProptestConfig::default() })]
     #[test]
     fn jog_is_safe_on_random_robots(c in case()) {
         let s = match c.robot.joints() {

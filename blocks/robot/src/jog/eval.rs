@@ -145,18 +145,21 @@ impl<const N: usize> JogCore<N> {
         tau: f64,
         step: f64,
     ) -> Probe {
-        let at = |t: f64| {
-            let qt = if t == 0.0 { *q } else { self.integrate(q, dir, t) };
-            let e = self.eval(&qt, p);
-            match self.cfg.kind {
-                GuardKind::Sigma => {
-                    let mut est = self.est;
-                    self.sigma(&e, &mut est, f64::INFINITY)
-                }
-                GuardKind::Factor => self.k_s(&e, dxc),
-            }
-        };
+        let at = |t: f64| self.measure(&if t == 0.0 { *q } else { self.integrate(q, dir, t) }, p, dxc);
         Probe { behind: at(-tau), at: at(0.0), ahead: at(tau), tau, step }
+    }
+
+    /// The guard's measure at `q`, exact (converged inverse iteration or the singular values;
+    /// `k_s` for the paper's guard).
+    pub(super) fn measure(&self, q: &SVector<f64, N>, p: &Matrix6<f64>, dxc: &Vector6<f64>) -> f64 {
+        let e = self.eval(q, p);
+        match self.cfg.kind {
+            GuardKind::Sigma => {
+                let mut est = self.est;
+                self.sigma(&e, &mut est, f64::INFINITY)
+            }
+            GuardKind::Factor => self.k_s(&e, dxc),
+        }
     }
 
     /// The minimum-norm joint velocity `J+ dX` at `q` for the configured mode and controlled

@@ -28,8 +28,8 @@
 //! step is enough once the vector has converged on an earlier sample (the value only has to be
 //! "large"); on the first sample, and near or inside the band, the iteration is
 //! run to a small residual (at most [`MAX_ITERS`] steps), and where it does not converge or the
-//! factorisation is not a Cholesky one (rank-deficient `J`), the exact symmetric
-//! eigen-decomposition is used ([`crate::solve::sigma_min_weighted`]).
+//! factorisation is not a Cholesky one (rank-deficient `J`), the exact value from a singular
+//! value decomposition is used ([`crate::solve::sigma_min_weighted`]).
 
 // Index loops over the six rows read like the algorithms they implement.
 #![allow(clippy::needless_range_loop)]
@@ -37,7 +37,7 @@
 use crate::solve::Factor;
 use nalgebra::Vector6;
 
-/// Inverse-iteration steps allowed before falling back to the exact eigen-decomposition.
+/// Inverse-iteration steps allowed before falling back to the exact singular values.
 pub const MAX_ITERS: usize = 10;
 /// Converged when the residual `|A_s y - rho y| / |y|` is below this fraction of `rho`.
 pub const RESIDUAL_TOL: f64 = 1e-6;

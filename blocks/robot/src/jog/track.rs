@@ -7,6 +7,10 @@ use super::{Eval, JL_PLAN, JogCore, PATH_ACCEL, PROBE_STEP, Status};
 use crate::solve;
 use nalgebra::{Matrix6, SVector, Vector6};
 
+/// The estimate `sigma` (of the Jacobian extrapolated to the middle of the sample) below which
+/// the exact measure at `Q` is taken to check that a sample does not go deeper below the stop.
+const NEAR_STOP: f64 = 1.05;
+
 /// Everything the tracking step decided besides `dQ`.
 pub(super) struct Decided {
     pub c: f64,
@@ -81,6 +85,9 @@ impl<const N: usize> JogCore<N> {
         // The singularity guard.
         let mut c_target = 1.0;
         let mut verdict = Verdict::Clear;
+        // The exact measure here when the guard judged the command leaving from at or below the
+        // stop (or latched): the dQ finally sent is checked against it.
+        let mut leave_from: Option<f64> = None;
         // How much the measure fell since the previous sample (0 from rest).
         let fall = if prev.iter().any(|v| *v != 0.0) { (self.mu_prev - sigma).max(0.0) } else { 0.0 };
         self.mu_prev = sigma;
@@ -93,9 +100,13 @@ impl<const N: usize> JogCore<N> {
             if guard::in_band(&self.cfg, &mut latch, mu, fall, self.c_prev, gamma, ts) {
                 let tau = (c_v * ts).max(PROBE_STEP / dmax);
                 let probe = self.probe(q, p, dxc, d, tau, c_v * ts);
+                let below = latch.latched || probe.at <= self.cfg.stop;
                 let (k, v) = guard::decide(&self.cfg, &mut latch, probe, gamma, ts);
                 c_target = k;
                 verdict = v;
+                if v == Verdict::Leaving && below {
+                    leave_from = Some(probe.at);
+                }
             }
             self.latch = latch;
         }
@@ -175,38 +186,73 @@ impl<const N: usize> JogCore<N> {
         let c = if command { target.max(iv.lo).min(iv.hi) } else { 0.0 };
         let cd = d * c;
 
-        // The null-space term: the margin left by the command, guarded, blended in.
-        let mut dq = cd + z_carry;
-        if redundant {
-            let mut z_des = SVector::<f64, N>::zeros();
-            if fresh && g.iter().any(|v| *v != 0.0) {
-                let mut n = solve::null_space(&e.jc, &e.f, g);
-                // Lock the joints whose (half-deceleration) joint-limit room is nearly gone.
-                let lim = 0.01 * self.dv.amax();
-                self.lock_at_limits(e, &mut n, |i, z| {
-                    (z > 0.0 && margin.hi[i] < lim && self.qmax[i] - q[i] < self.reach[i])
-                        || (z < 0.0 && margin.lo[i] > -lim && q[i] - self.qmin[i] < self.reach[i])
-                });
-                let mut s = interval(&margin, &cd, &n, 0.0, 1.0).map_or(0.0, |iv| iv.hi);
-                let nmax = n.amax();
-                if s > 0.0
-                    && nmax > 0.0
-                    && self.params.check_singularity
-                    && self.cfg.kind == GuardKind::Sigma
-                    && sigma < self.cfg.slow
-                {
-                    let tau = (s * ts).max(PROBE_STEP / nmax);
-                    let probe = self.probe(q, p, dxc, &n, tau, s * ts);
-                    s *= guard::null_scale(&self.cfg, sigma, probe);
-                }
-                z_des = n * s;
+        // The null-space term: the margin left by the command, guarded, blended in: from the
+        // carried velocity towards `z_des` as far as the joints' boxes allow.
+        let blend = |z_des: &SVector<f64, N>| {
+            let mut dq = cd + z_carry;
+            if redundant {
+                let dir = z_des - z_carry;
+                let t = interval(&full, &dq, &dir, 0.0, 1.0).map_or(0.0, |iv| iv.hi);
+                dq += dir * t;
             }
-            let dir = z_des - z_carry;
-            let t = interval(&full, &dq, &dir, 0.0, 1.0).map_or(0.0, |iv| iv.hi);
-            dq += dir * t;
+            SVector::<f64, N>::from_fn(|i, _| full.clamp(i, dq[i]))
+        };
+        let mut z_des = SVector::<f64, N>::zeros();
+        if redundant && fresh && g.iter().any(|v| *v != 0.0) {
+            let mut n = solve::null_space(&e.jc, &e.f, g);
+            // Lock the joints whose (half-deceleration) joint-limit room is nearly gone.
+            let lim = 0.01 * self.dv.amax();
+            self.lock_at_limits(e, &mut n, |i, z| {
+                (z > 0.0 && margin.hi[i] < lim && self.qmax[i] - q[i] < self.reach[i])
+                    || (z < 0.0 && margin.lo[i] > -lim && q[i] - self.qmin[i] < self.reach[i])
+            });
+            let mut s = interval(&margin, &cd, &n, 0.0, 1.0).map_or(0.0, |iv| iv.hi);
+            let nmax = n.amax();
+            if s > 0.0
+                && nmax > 0.0
+                && self.params.check_singularity
+                && self.cfg.kind == GuardKind::Sigma
+                && sigma < self.cfg.slow
+            {
+                let tau = (s * ts).max(PROBE_STEP / nmax);
+                let probe = self.probe(q, p, dxc, &n, tau, s * ts);
+                s *= guard::null_scale(&self.cfg, sigma, probe);
+            }
+            z_des = n * s;
         }
-        for i in 0..N {
-            dq[i] = full.clamp(i, dq[i]);
+        let mut dq = blend(&z_des);
+        // "Leaving" was judged along the command's direction `d` over a probe step, and the
+        // null-space term along its own direction; the dQ sent differs (a small common factor
+        // while the joints accelerate from rest, the previous velocity that the acceleration
+        // limits carry on, the blend of the two, the joints' boxes), and the measure need not
+        // grow over a shorter or different step. At or below the stop (or latched) no sample
+        // may go deeper: the configuration `dQ` leads to is measured exactly; if it is deeper,
+        // the same sample without the gradient's term (what a zero gradient gives) is tried,
+        // and if that is deeper too the previous motion brakes along itself.
+        let guarded = self.params.check_singularity && self.cfg.kind == GuardKind::Sigma;
+        let from = leave_from.or_else(|| {
+            let near = self.latch.latched || sigma <= self.cfg.stop * NEAR_STOP;
+            if !guarded || !near || dq.iter().all(|v| *v == 0.0) {
+                return None;
+            }
+            let at = self.measure(q, p, dxc);
+            (self.latch.latched || at <= self.cfg.stop).then_some(at)
+        });
+        if let Some(at) = from {
+            let deeper = |v: &SVector<f64, N>| self.measure(&self.integrate(q, v, ts), p, dxc) < at;
+            if deeper(&dq) {
+                let alone =
+                    if z_des.iter().all(|v| *v == 0.0) { None } else { Some(blend(&SVector::<f64, N>::zeros())) };
+                match alone {
+                    Some(a) if !deeper(&a) => dq = a,
+                    _ => {
+                        self.latch.latched = true;
+                        let dq = self.brake(q, prev, e);
+                        let verdict = Verdict::Stop;
+                        return (dq, Decided { c: 0.0, status: Status::SingularityStop, joint: 0, verdict });
+                    }
+                }
+            }
         }
 
         // Status.

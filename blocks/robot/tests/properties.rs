@@ -428,10 +428,12 @@ fn run<const N: usize>(c: &Case) -> Result<Seen, TestCaseError> {
                 }
                 if !command && seg.enable && c.optimize && prev_dq.iter().all(|v| *v == 0.0) {
                     // Pure null-space motion from rest: no controlled DoF moves (to second order).
-                    // 1 % of what the joint speed could move the task (|J| |dQ|).
+                    // 1 % of what the joint speed could move the task (|J| |dQ|), and not
+                    // below what two poses can resolve: FK rounds a pose to ~1e-14 (m or rad),
+                    // so a finite difference over one sample carries ~1e-11 of noise.
                     let bound = 1e-2 * j.norm() * o.dq.norm();
                     prop_assert!(
-                        xn <= bound + 1e-12,
+                        xn <= bound + 1e-10,
                         "step {step}: null-space motion moves the task by {xn} > {bound}"
                     );
                 }

@@ -37,28 +37,33 @@ impl<const N: usize> JogCore<N> {
     /// the tool on its path: the task part `p_T = J+ J prev` is scaled down along itself
     /// (`J dQ` stays parallel to `J prev`), the null-space part `p_N = (I - J+ J) prev` (for a
     /// redundant robot) decays on its own; joint by joint only where a joint limit leaves no
-    /// other choice.
+    /// other choice. Where keeping `p_N` would hold the task part back (a joint at its velocity
+    /// limit that `p_N` alone would push past it), the whole velocity is scaled down instead
+    /// by the common factor `beta = max_i (1 - ddqmax_i Ts / |prev_i|)`: the tool never slows
+    /// less than that.
     pub(super) fn brake(&self, q: &SVector<f64, N>, prev: &SVector<f64, N>, e: &Eval<N>) -> SVector<f64, N> {
         let full = JointBox::new(&self.limits(q), prev, None);
+        let mut common = 0.0f64;
+        for i in 0..N {
+            if prev[i] != 0.0 {
+                common = common.max(1.0 - self.dv[i] / prev[i].abs());
+            }
+        }
         let p_n = if self.m() < N && e.f.chol { solve::null_space(&e.jc, &e.f, prev) } else { SVector::zeros() };
         let p_t = prev - p_n;
         if let Some((s, iv)) = motion::largest_scale(&full, &p_n, &p_t) {
             let beta = iv.lo.min(1.0);
-            let mut dq = p_t * beta + p_n * s;
-            if s > 0.0 {
-                let dir = -p_n * s;
-                let t = interval(&full, &dq, &dir, 0.0, 1.0).map_or(0.0, |iv| iv.hi);
-                dq += dir * t;
-            }
-            return SVector::from_fn(|i, _| full.clamp(i, dq[i]));
-        }
-        let mut beta = 0.0f64;
-        for i in 0..N {
-            if prev[i] != 0.0 {
-                beta = beta.max(1.0 - self.dv[i] / prev[i].abs());
+            if beta <= common {
+                let mut dq = p_t * beta + p_n * s;
+                if s > 0.0 {
+                    let dir = -p_n * s;
+                    let t = interval(&full, &dq, &dir, 0.0, 1.0).map_or(0.0, |iv| iv.hi);
+                    dq += dir * t;
+                }
+                return SVector::from_fn(|i, _| full.clamp(i, dq[i]));
             }
         }
-        SVector::from_fn(|i, _| full.clamp(i, beta * prev[i]))
+        SVector::from_fn(|i, _| full.clamp(i, common * prev[i]))
     }
 
     /// The tracking step: the factor on the command, the null-space motion, the status.

@@ -158,8 +158,9 @@ factor = 20
     )
 }
 
-#[test]
-fn a_stalled_gradient_is_used_while_fresh_then_dropped_in_real_time() {
+/// One real-time run of the diagram: JOG's and the Inport's outputs, and the 1 kHz task's
+/// ticks; `Err` says how the 1 kHz task was late.
+fn run_once() -> Result<(Trace, Trace), String> {
     let mut r = Registry::new();
     rexy_std::register(&mut r);
     rexy_robot::register(&mut r);
@@ -189,10 +190,33 @@ fn a_stalled_gradient_is_used_while_fresh_then_dropped_in_real_time() {
     let timing = timing.lock().unwrap();
     let settled: Vec<_> = timing.iter().filter(|(t, ..)| *t >= 50_000_000).collect();
     let (first, last) = (settled[0].2, settled[settled.len() - 1].2);
-    assert!(last - first <= 5, "the 1 kHz task overran {} times after the start", last - first);
+    if last - first > 5 {
+        return Err(format!("the 1 kHz task overran {} times after the start", last - first));
+    }
     let worst = settled.iter().map(|(_, late, _)| *late).max().unwrap();
-    assert!(worst < 20_000_000, "a 1 kHz tick started {worst} ns late");
+    if worst >= 20_000_000 {
+        return Err(format!("a 1 kHz tick started {worst} ns late"));
+    }
+    Ok((jog, age))
+}
 
+#[test]
+fn a_stalled_gradient_is_used_while_fresh_then_dropped_in_real_time() {
+    // A wait for the stalled task would be in every run (the stall is in every run, at the same
+    // tick); the virtual machines this runs on now and then hold a thread, even a SCHED_FIFO
+    // one, for tens of milliseconds (measured: 1 run in 11 with 8 overruns on an idle 2-core
+    // VM). So the timing must hold in one of three runs, and every failed run is printed.
+    let mut failures = Vec::new();
+    let (jog, age) = loop {
+        match run_once() {
+            Ok(traces) => break traces,
+            Err(e) => {
+                eprintln!("real-time run {}: {e}", failures.len() + 1);
+                failures.push(e);
+                assert!(failures.len() < 3, "in three runs: {failures:?}");
+            }
+        }
+    };
     let (jog, age) = (jog.lock().unwrap(), age.lock().unwrap());
 
     // The hand-off's age, per JOG tick (both blocks are in the 1 kHz task).

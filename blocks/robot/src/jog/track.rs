@@ -90,9 +90,9 @@ impl<const N: usize> JogCore<N> {
         // The singularity guard.
         let mut c_target = 1.0;
         let mut verdict = Verdict::Clear;
-        // The exact measure here when the guard judged the command leaving from at or below the
-        // stop (or latched): the dQ finally sent is checked against it.
-        let mut leave_from: Option<f64> = None;
+        // When the command was probed: the exact measure here, and whether the robot is at or
+        // below the stop (or latched); the dQ finally sent is checked against it.
+        let mut probed: Option<(f64, bool)> = None;
         // How much the measure fell since the previous sample (0 from rest).
         let fall = if prev.iter().any(|v| *v != 0.0) { (self.mu_prev - sigma).max(0.0) } else { 0.0 };
         self.mu_prev = sigma;
@@ -105,13 +105,10 @@ impl<const N: usize> JogCore<N> {
             if guard::in_band(&self.cfg, &mut latch, mu, fall, self.c_prev, gamma, ts) {
                 let tau = (c_v * ts).max(PROBE_STEP / dmax);
                 let probe = self.probe(q, p, dxc, d, tau, c_v * ts);
-                let below = latch.latched || probe.at <= self.cfg.stop;
+                probed = Some((probe.at, latch.latched || probe.at <= self.cfg.stop));
                 let (k, v) = guard::decide(&self.cfg, &mut latch, probe, gamma, ts);
                 c_target = k;
                 verdict = v;
-                if v == Verdict::Leaving && below {
-                    leave_from = Some(probe.at);
-                }
             }
             self.latch = latch;
         }
@@ -234,15 +231,21 @@ impl<const N: usize> JogCore<N> {
         // may go deeper: the configuration `dQ` leads to is measured exactly; if it is deeper,
         // the same sample without the gradient's term (what a zero gradient gives) is tried,
         // and if that is deeper too the previous motion brakes along itself.
+        // (The paper's guard, whose measure needs a command, only where it judged leaving.)
         let guarded = self.params.check_singularity && self.cfg.kind == GuardKind::Sigma;
-        let from = leave_from.or_else(|| {
-            let near = self.latch.latched || sigma <= self.cfg.stop * NEAR_STOP;
-            if !guarded || !near || dq.iter().all(|v| *v == 0.0) {
-                return None;
+        let from = match probed {
+            _ if dq.iter().all(|v| *v == 0.0) => None,
+            Some((at, below)) => (below && (guarded || verdict == Verdict::Leaving)).then_some(at),
+            None => {
+                let near = self.latch.latched || sigma <= self.cfg.stop * NEAR_STOP;
+                if guarded && near {
+                    let at = self.measure(q, p, dxc);
+                    (self.latch.latched || at <= self.cfg.stop).then_some(at)
+                } else {
+                    None
+                }
             }
-            let at = self.measure(q, p, dxc);
-            (self.latch.latched || at <= self.cfg.stop).then_some(at)
-        });
+        };
         if let Some(at) = from {
             let deeper = |v: &SVector<f64, N>| self.measure(&self.integrate(q, v, ts), p, dxc) < at;
             if deeper(&dq) {

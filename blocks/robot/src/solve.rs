@@ -6,8 +6,8 @@
 //! - the particular solution is `dq_p = J^T A+ dx`,
 //! - the null-space term of eq. (8) is `(I - J+ J) g = g - J^T A+ (J g)`.
 //!
-//! `A+` is applied through a Cholesky factor of the m x m block when it is well conditioned
-//! (the fast path: a few hundred flops), else through the symmetric eigen-decomposition of `A`
+//! `A+` is applied through the square-root-free Cholesky factorisation `L D L^T` of the m x m
+//! block when it is well conditioned (the fast path: a few hundred flops), else through the symmetric eigen-decomposition of `A`
 //! with eigenvalues below `EIG_TOL` (singular values below `1e-5`, as KDL's default `eps`)
 //! truncated. Damped least squares replaces `A` by `A + lambda^2 I`.
 //!
@@ -35,10 +35,10 @@ pub const ZERO_ROW_TOL: f64 = 1e-24;
 /// built with constant loop bounds, so the fast path unrolls and needs no bounds checks.
 #[derive(Debug, Clone, Copy)]
 pub struct Factor {
-    /// Cholesky path: the lower factor `L` of the first `m` rows (row-major). Eigen path: the
-    /// eigenvectors (`l[r][k]` is row `r` of eigenvector `k`).
+    /// Cholesky path: the unit lower factor `L` of `A = L D L^T` (row-major, the diagonal not
+    /// stored). Eigen path: the eigenvectors (`l[r][k]` is row `r` of eigenvector `k`).
     l: [[f64; 6]; 6],
-    /// Cholesky path: `1 / L_ii`. Eigen path: `1 / lambda_k`, 0 for truncated ones.
+    /// Cholesky path: `1 / D_ii`. Eigen path: `1 / lambda_k`, 0 for truncated ones.
     d: [f64; 6],
     m: usize,
     pub chol: bool,
@@ -76,19 +76,20 @@ impl Factor {
     /// [`Factor::new`] in place (no 350-byte copy on the hot path).
     pub fn refactor<const N: usize>(&mut self, j: &SMatrix<f64, 6, N>, m: usize, damping2: f64) {
         let m = m.min(6);
-        // The lower triangle of `J J^T` over the first `m` rows (rows `m..6` of `j` are zero,
-        // so the rest of `A` is zero before padding): row `i` is the dot product of `j`'s rows
-        // `i` and `k <= i`, summed over the columns in order (the same sums, bit for bit, as
-        // accumulating `col col^T` column by column).
+        // The lower triangle of `J J^T`, accumulated column by column (`col col^T`) over all six
+        // rows: rows `m..6` of `j` are zero, so those rows of `A` come out zero (and are padded
+        // below), and the constant bounds let the loops unroll without bounds checks.
         let mut a = [[0.0f64; 6]; 6];
         let js = j.as_slice();
-        for i in 0..m {
-            for k in 0..=i {
-                let mut s = 0.0;
-                for c in 0..N {
-                    s += js[c * 6 + i] * js[c * 6 + k];
+        for c in 0..N {
+            let col: &[f64; 6] = js[c * 6..c * 6 + 6].try_into().unwrap_or(&[0.0; 6]);
+            for i in 0..6 {
+                for k in 0..6 {
+                    // Constant trip counts (the triangle as a mask): the loops unroll fully.
+                    if k <= i {
+                        a[i][k] += col[i] * col[k];
+                    }
                 }
-                a[i][k] = s;
             }
         }
         let mut scale = 1.0_f64;
@@ -151,83 +152,145 @@ impl Factor {
         i < 6 && self.zero_rows & (1 << i) != 0
     }
 
-    /// Cholesky of the lower triangle of `a`'s first `m` rows (the padded rows `m..6` are the
-    /// identity, their factor too: never formed, never read); false when a pivot is below
-    /// `tol` (or not a number).
+    /// Is row `i` padded (`i >= m`, or a structural zero row)?
+    #[inline]
+    fn padded(&self, i: usize) -> bool {
+        i >= self.m || self.zero_rows & (1 << i) != 0
+    }
+
+    /// The square-root-free Cholesky factorisation `A = L D L^T` (`L` unit lower triangular) of
+    /// the lower triangle of `a` over all six rows (constant bounds: the loops unroll). No
+    /// square root and one division per pivot on the chain from one pivot to the next. The
+    /// padded rows are the identity with zeros beside it, so their factor is the identity and
+    /// the live rows' factor is that of the live block alone. False when a live pivot is
+    /// below `tol` (or not a number).
     fn cholesky(&mut self, a: &[[f64; 6]; 6], tol: f64) -> bool {
-        let m = self.m;
-        let mut det_sqrt = 1.0;
-        for jj in 0..m {
+        let mut det = 1.0;
+        // `ld[i][k] = L_ik D_k` (k < i).
+        let mut ld = [[0.0f64; 6]; 6];
+        for jj in 0..6 {
             let mut d = a[jj][jj];
-            for k in 0..jj {
-                d -= self.l[jj][k] * self.l[jj][k];
+            for k in 0..6 {
+                if k < jj {
+                    d -= self.l[jj][k] * ld[jj][k];
+                }
             }
             // Written so that a NaN pivot also fails.
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if !(d > tol) {
+            if !(d > tol) && !self.padded(jj) {
                 return false;
             }
-            let ljj = d.sqrt();
-            self.l[jj][jj] = ljj;
-            self.d[jj] = 1.0 / ljj;
-            det_sqrt *= ljj;
-            for i in jj + 1..m {
-                let mut s = a[i][jj];
-                for k in 0..jj {
-                    s -= self.l[i][k] * self.l[jj][k];
+            let inv = 1.0 / d;
+            self.d[jj] = inv;
+            det *= d;
+            for i in 0..6 {
+                if i > jj {
+                    let mut s = a[i][jj];
+                    for k in 0..6 {
+                        if k < jj {
+                            s -= ld[i][k] * self.l[jj][k];
+                        }
+                    }
+                    ld[i][jj] = s;
+                    self.l[i][jj] = s * inv;
                 }
-                self.l[i][jj] = s * self.d[jj];
             }
         }
         self.chol = true;
-        self.manipulability = det_sqrt;
+        self.manipulability = det.sqrt();
         true
+    }
+
+    /// `b` with its padded rows set to zero.
+    #[inline]
+    fn live(&self, b: &Vector6<f64>) -> [f64; 6] {
+        let mut y = [0.0f64; 6];
+        for i in 0..6 {
+            if !self.padded(i) {
+                y[i] = b[i];
+            }
+        }
+        y
     }
 
     /// `A+ b` (rows `m..6` of `b` are ignored and come back zero).
     #[inline]
     pub fn apply(&self, b: &Vector6<f64>) -> Vector6<f64> {
-        let mut y = [0.0f64; 6];
-        for i in 0..self.m {
-            if self.zero_rows & (1 << i) == 0 {
-                y[i] = b[i];
-            }
-        }
+        let y = self.live(b);
         if self.chol {
-            // L y' = b, then L^T x = y', over the first m rows (the padded rows stay 0).
-            let m = self.m;
-            for i in 0..m {
-                let mut s = y[i];
-                for k in 0..i {
-                    s -= self.l[i][k] * y[k];
-                }
-                y[i] = s * self.d[i];
-            }
-            for i in (0..m).rev() {
-                let mut s = y[i];
-                for k in i + 1..m {
-                    s -= self.l[k][i] * y[k];
-                }
-                y[i] = s * self.d[i];
-            }
+            let [y, _] = self.chol_solve([y, [0.0; 6]]);
             Vector6::from(y)
         } else {
-            let mut c = [0.0f64; 6];
-            for k in 0..6 {
-                let mut s = 0.0;
-                for r in 0..6 {
-                    s += self.l[r][k] * y[r];
-                }
-                c[k] = s * self.d[k];
-            }
-            let mut x = [0.0f64; 6];
-            for r in 0..6 {
-                for k in 0..6 {
-                    x[r] += self.l[r][k] * c[k];
-                }
-            }
-            Vector6::from(x)
+            self.eig_solve(&y)
         }
+    }
+
+    /// `(A+ b1, A+ b2)`: on the Cholesky path the two solves run interleaved (one pass over
+    /// the factor, two independent dependency chains).
+    #[inline]
+    pub fn apply2(&self, b1: &Vector6<f64>, b2: &Vector6<f64>) -> (Vector6<f64>, Vector6<f64>) {
+        let (y1, y2) = (self.live(b1), self.live(b2));
+        if self.chol {
+            let [x1, x2] = self.chol_solve([y1, y2]);
+            (Vector6::from(x1), Vector6::from(x2))
+        } else {
+            (self.eig_solve(&y1), self.eig_solve(&y2))
+        }
+    }
+
+    /// `L y' = y`, `y'' = D^-1 y'`, then `L^T x = y''`, for each right-hand side, over all
+    /// six rows (`L` unit lower triangular; its padded rows are the identity and theirs of `y`
+    /// zero, so they stay zero).
+    #[inline]
+    fn chol_solve<const R: usize>(&self, mut y: [[f64; 6]; R]) -> [[f64; 6]; R] {
+        // Constant trip counts (the triangles as masks): the loops unroll fully.
+        for i in 0..6 {
+            for r in 0..R {
+                let mut s = y[r][i];
+                for k in 0..6 {
+                    if k < i {
+                        s -= self.l[i][k] * y[r][k];
+                    }
+                }
+                y[r][i] = s;
+            }
+        }
+        for i in 0..6 {
+            for r in 0..R {
+                y[r][i] *= self.d[i];
+            }
+        }
+        for i in (0..6).rev() {
+            for r in 0..R {
+                let mut s = y[r][i];
+                for k in 0..6 {
+                    if k > i {
+                        s -= self.l[k][i] * y[r][k];
+                    }
+                }
+                y[r][i] = s;
+            }
+        }
+        y
+    }
+
+    /// `V diag(1/lambda) V^T y` (the eigen path).
+    fn eig_solve(&self, y: &[f64; 6]) -> Vector6<f64> {
+        let mut c = [0.0f64; 6];
+        for k in 0..6 {
+            let mut s = 0.0;
+            for r in 0..6 {
+                s += self.l[r][k] * y[r];
+            }
+            c[k] = s * self.d[k];
+        }
+        let mut x = [0.0f64; 6];
+        for r in 0..6 {
+            for k in 0..6 {
+                x[r] += self.l[r][k] * c[k];
+            }
+        }
+        Vector6::from(x)
     }
 }
 
@@ -322,6 +385,37 @@ mod tests {
             let g = SVector::<f64, 7>::from_fn(|k, _| (k as f64).cos());
             let dn = null_space(&jm, &f, &g);
             assert!((jm * dn).norm() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn apply2_is_two_applies_on_both_paths() {
+        let full = SMatrix::<f64, 6, 7>::from_fn(|i, k| {
+            ((i * 5 + k * 3) as f64 * 0.61).sin() + if i == k { 1.5 } else { 0.0 }
+        });
+        // Well conditioned (Cholesky), then with two equal rows (eigen path), for m = 1..6.
+        for singular in [false, true] {
+            for m in 1..=6 {
+                let mut j = full;
+                if singular && m >= 2 {
+                    let r0 = j.row(0).into_owned();
+                    j.row_mut(1).copy_from(&r0);
+                }
+                for i in m..6 {
+                    j.row_mut(i).fill(0.0);
+                }
+                let f = Factor::new(&j, m, 0.0);
+                assert_eq!(f.chol, !(singular && m >= 2), "m={m}");
+                let b1 = Vector6::from_fn(|i, _| if i < m { 0.4 - 0.3 * i as f64 } else { 0.0 });
+                let b2 = Vector6::from_fn(|i, _| if i < m { (i as f64).cos() } else { 0.0 });
+                let (x1, x2) = f.apply2(&b1, &b2);
+                assert_eq!((x1, x2), (f.apply(&b1), f.apply(&b2)), "m={m} singular={singular}");
+                if f.chol {
+                    // And it solves: A x = b on the m rows.
+                    let a = j * j.transpose();
+                    assert!((a * x1 - b1).norm() < 1e-10, "m={m}");
+                }
+            }
         }
     }
 

@@ -5,7 +5,7 @@
 // Index loops over the six rows read like the algorithms they implement.
 #![allow(clippy::needless_range_loop)]
 
-use super::guard::{Estimator, GuardKind, Probe};
+use super::guard::{Estimate, Estimator, GuardKind, Probe};
 use super::{Eval, JogCore, JogMode, factor_of};
 use crate::kin::Frame;
 use crate::solve::{self, Factor};
@@ -46,30 +46,30 @@ impl<const N: usize> JogCore<N> {
         }
     }
 
-    /// `T_e^b` and the controlled Jacobian at `q`, written into `e`; returns the `P` used.
-    pub(super) fn kin_into(&self, q: &SVector<f64, N>, p: &Matrix6<f64>, e: &mut Eval<N>) -> Matrix6<f64> {
+    /// `T_e^b`, the controlled Jacobian at `q` and the guard's row scaling `D^-1` of its rows
+    /// (before [`Self::factor_into`] drops the zero rows), written into `e`.
+    pub(super) fn kin_into(&self, q: &SVector<f64, N>, p: &Matrix6<f64>, e: &mut Eval<N>) {
         let t_eb = self.kin.fk_jac(q, &mut e.jc);
-        let pm = if self.params.mode == JogMode::User { self.params.user_frame.p(&t_eb, p) } else { *p };
-        self.to_controlled(&mut e.jc, &t_eb.r, &pm);
+        if self.params.mode == JogMode::User {
+            let pm = self.params.user_frame.p(&t_eb, p);
+            self.to_controlled(&mut e.jc, &t_eb.r, &pm);
+            e.rinv = self.row_scales(Some(&pm));
+        } else {
+            self.to_controlled(&mut e.jc, &t_eb.r, p);
+            e.rinv = self.row_scales(None);
+        }
         e.t_eb = t_eb;
-        pm
     }
 
-    /// The factorisation of `e.jc` and the guard's row scaling (`pm`: the `P` used).
-    pub(super) fn factor_into(&self, e: &mut Eval<N>, pm: &Matrix6<f64>) {
-        let user = self.params.mode == JogMode::User;
-        let jc = &e.jc;
-        let m = self.m();
-        e.f.refactor(jc, m, 0.0);
-        let f = &e.f;
+    /// The norm of each controlled row of `P` per unit of scaled twist `[v / L; w]` (`pm`: the
+    /// user mode's `P`; the other modes' is block-orthonormal): `L` on linear rows, 1 on
+    /// angular ones.
+    fn row_scales(&self, pm: Option<&Matrix6<f64>>) -> [f64; 6] {
         let l = self.char_length;
         let mut rinv = [0.0; 6];
-        for k in 0..m {
-            if f.is_zero_row(k) {
-                continue;
-            }
+        for k in 0..self.m() {
             let r = self.params.ctrl_rows[k];
-            rinv[k] = if user {
+            rinv[k] = if let Some(pm) = pm {
                 let mut s = 0.0;
                 for c in 0..6 {
                     let v = pm[(r, c)] * if c < 3 { l } else { 1.0 };
@@ -82,14 +82,24 @@ impl<const N: usize> JogCore<N> {
                 1.0
             };
         }
-        e.rinv = rinv;
+        rinv
+    }
+
+    /// The factorisation of `e.jc`; the structural zero rows leave the guard's row scaling.
+    pub(super) fn factor_into(&self, e: &mut Eval<N>) {
+        e.f.refactor(&e.jc, self.m(), 0.0);
+        for k in 0..6 {
+            if e.f.is_zero_row(k) {
+                e.rinv[k] = 0.0;
+            }
+        }
     }
 
     /// The kinematics and factorisation at `q`, into a new `Eval` (probes, `min_norm`).
     pub(super) fn eval(&self, q: &SVector<f64, N>, p: &Matrix6<f64>) -> Eval<N> {
         let mut e = Eval::zeroed();
-        let pm = self.kin_into(q, p, &mut e);
-        self.factor_into(&mut e, &pm);
+        self.kin_into(q, p, &mut e);
+        self.factor_into(&mut e);
         e
     }
 
@@ -109,7 +119,39 @@ impl<const N: usize> JogCore<N> {
         } else {
             &e.f
         };
-        if let Some(first) = est.step(f, &e.rinv) {
+        let first = est.step(f, &e.rinv);
+        self.sigma_from(first, f, e, est, quick_above)
+    }
+
+    /// [`Self::sigma`] and `A+ dxc` on `e.f` (the particular solution's solve): where the
+    /// guard's estimate uses the same factor (no prismatic joint), its first step and the
+    /// command's solve run in one pass over the factor.
+    pub(super) fn sigma_solve(
+        &self,
+        e: &Eval<N>,
+        est: &mut Estimator,
+        quick_above: f64,
+        dxc: &Vector6<f64>,
+    ) -> (f64, Vector6<f64>) {
+        if self.prismatic || !e.f.chol {
+            return (self.sigma(e, est, quick_above), e.f.apply(dxc));
+        }
+        let (a_inv_b, y) = e.f.apply2(&est.rhs(&e.rinv), dxc);
+        let first = est.update(&a_inv_b, &e.rinv);
+        (self.sigma_from(first, &e.f, e, est, quick_above), y)
+    }
+
+    /// The measure from the estimator's first step on `f` (the factor of `A_s`): that step
+    /// when it suffices, else converged, else the exact singular values.
+    fn sigma_from(
+        &self,
+        first: Option<Estimate>,
+        f: &Factor,
+        e: &Eval<N>,
+        est: &mut Estimator,
+        quick_above: f64,
+    ) -> f64 {
+        if let Some(first) = first {
             if first.converged() || (est.warm && first.sigma() >= quick_above) {
                 return first.sigma();
             }

@@ -108,11 +108,18 @@ impl Estimator {
         if !f.chol {
             return None;
         }
-        let mut b = Vector6::zeros();
-        for i in 0..6 {
-            b[i] = rinv[i] * self.x[i];
-        }
-        let a_inv_b = f.apply(&b);
+        let a_inv_b = f.apply(&self.rhs(rinv));
+        self.update(&a_inv_b, rinv)
+    }
+
+    /// The right-hand side `b = D^-1 x` of the next step (solved by the caller: `A+ b`).
+    #[inline]
+    pub fn rhs(&self, rinv: &[f64; 6]) -> Vector6<f64> {
+        Vector6::from_fn(|i, _| rinv[i] * self.x[i])
+    }
+
+    /// The rest of [`Self::step`], from `a_inv_b = A+ b` on a Cholesky factor.
+    pub fn update(&mut self, a_inv_b: &Vector6<f64>, rinv: &[f64; 6]) -> Option<Estimate> {
         let mut y = [0.0; 6];
         let (mut xy, mut yy) = (0.0, 0.0);
         for i in 0..6 {

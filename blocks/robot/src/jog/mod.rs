@@ -315,23 +315,19 @@ impl<const N: usize> JogCore<N> {
         // whole sample (the chord from `Q_k` to `Q_k+1`), not only at its start, to second
         // order in `Ts`.
         let mut e = Eval::zeroed();
-        let pm = self.kin_into(&q, &p, &mut e);
-        let (a, b) = (e.jc.as_mut_slice(), self.jc_prev.as_mut_slice());
+        self.kin_into(&q, &p, &mut e);
+        let now = e.jc;
         if self.jc_prev_valid {
-            for (now, before) in a.iter_mut().zip(b.iter_mut()) {
-                let j = *now;
-                *now = 1.5 * j - 0.5 * *before;
-                *before = j;
-            }
-        } else {
-            b.copy_from_slice(a);
+            e.jc = now * 1.5 - self.jc_prev * 0.5;
         }
+        self.jc_prev = now;
         self.jc_prev_valid = true;
-        self.factor_into(&mut e, &pm);
+        self.factor_into(&mut e);
         let dls = self.params.dls_lambda > 0.0 && self.params.dls_sigma > 0.0;
         let quick = guard::OUTSIDE * self.cfg.slow.max(if dls { self.params.dls_sigma } else { 0.0 });
         let mut est = self.est;
-        let sigma = self.sigma(&e, &mut est, quick);
+        // The guard's estimate and the command's solve `A+ dX` share one pass over the factor.
+        let (sigma, a_inv_dx) = self.sigma_solve(&e, &mut est, quick, &dxc);
         self.est = est;
         {
             let o = &mut self.out;
@@ -358,7 +354,7 @@ impl<const N: usize> JogCore<N> {
         } else {
             &e.f
         };
-        let d = solve::particular(&e.jc, fd, &dxc);
+        let d = if damping2 > 0.0 { solve::particular(&e.jc, fd, &dxc) } else { e.jc.transpose() * a_inv_dx };
         let command = dxc.iter().any(|v| *v != 0.0);
         let mut unreachable = !d.iter().all(|v| v.is_finite());
         if command && !unreachable {

@@ -4,6 +4,10 @@
 //!
 //! [`Kin<N>`] is const-generic in the joint count; [`AnyKin`] is the enum over the supported
 //! counts 1..=9 that load-time code builds from a [`Robot`]. Nothing here allocates.
+//!
+//! A DH twist whose cosine or sine is within `1e-15` of 0 or +-1 (the `pi/2` of a DH table,
+//! whose double has a cosine of `6e-17`) is taken as exactly that, for every function here
+//! alike; [`Kin::fk_jac`] then skips the multiplications by 0 and 1, and by a zero `a` or `d`.
 
 use crate::model::{JointType, MAX_JOINTS, Robot};
 use nalgebra::{Matrix3, Matrix4, SMatrix, SVector, Vector3};
@@ -32,6 +36,35 @@ impl Frame {
     }
 }
 
+/// `cos` or `sin` of a DH twist within `1e-15` of 0 or +-1 taken as exactly that: `alpha =
+/// pi/2` in a DH table means perpendicular axes, whose cosine the nearest double to `pi/2`
+/// misses by `6e-17`.
+fn snap(x: f64) -> f64 {
+    const TOL: f64 = 1e-15;
+    if x.abs() < TOL {
+        0.0
+    } else if (x.abs() - 1.0).abs() < TOL {
+        x.signum()
+    } else {
+        x
+    }
+}
+
+/// A link's twist `alpha` by the values of its cosine and sine: the common ones let the chain
+/// skip multiplications by 0 and 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Twist {
+    /// `(cos, sin) = (0, 1)`.
+    Plus90,
+    /// `(0, -1)`.
+    Minus90,
+    /// `(1, 0)`.
+    Zero,
+    /// `(-1, 0)`.
+    Half,
+    General,
+}
+
 /// The kinematics of an `N`-joint serial chain.
 #[derive(Debug, Clone)]
 pub struct Kin<const N: usize> {
@@ -41,6 +74,8 @@ pub struct Kin<const N: usize> {
     pub prismatic: [bool; N],
     cos_alpha: [f64; N],
     sin_alpha: [f64; N],
+    /// Each link's twist as [`fk_jac`](Self::fk_jac) multiplies it out.
+    twist: [Twist; N],
     pub base: Frame,
     pub end_eff: Frame,
 }
@@ -58,6 +93,7 @@ impl<const N: usize> Kin<N> {
             prismatic: [false; N],
             cos_alpha: [0.0; N],
             sin_alpha: [0.0; N],
+            twist: [Twist::General; N],
             base: Frame { r: robot.comp.base.rotation(), p: robot.comp.base.translation() },
             end_eff: Frame { r: robot.comp.end_eff.rotation(), p: robot.comp.end_eff.translation() },
         };
@@ -66,8 +102,17 @@ impl<const N: usize> Kin<N> {
             k.a[i] = row.a;
             k.theta[i] = row.theta;
             k.prismatic[i] = row.kind == JointType::Prismatic;
-            k.cos_alpha[i] = row.alpha.cos();
-            k.sin_alpha[i] = row.alpha.sin();
+            let (sa, ca) = row.alpha.sin_cos();
+            let (sa, ca) = (snap(sa), snap(ca));
+            k.cos_alpha[i] = ca;
+            k.sin_alpha[i] = sa;
+            k.twist[i] = match (ca, sa) {
+                (0.0, 1.0) => Twist::Plus90,
+                (0.0, -1.0) => Twist::Minus90,
+                (1.0, 0.0) => Twist::Zero,
+                (-1.0, 0.0) => Twist::Half,
+                _ => Twist::General,
+            };
         }
         Some(k)
     }
@@ -76,7 +121,7 @@ impl<const N: usize> Kin<N> {
     #[inline]
     pub fn link(&self, i: usize, qi: f64) -> Frame {
         let (th, d) = if self.prismatic[i] { (self.theta[i], self.d[i] + qi) } else { (self.theta[i] + qi, self.d[i]) };
-        let (st, ct) = th.sin_cos();
+        let (st, ct) = libm::sincos(th);
         let (ca, sa) = (self.cos_alpha[i], self.sin_alpha[i]);
         Frame {
             r: Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
@@ -100,7 +145,7 @@ impl<const N: usize> Kin<N> {
     #[inline]
     fn mul_link(&self, f: &Frame, i: usize, qi: f64) -> Frame {
         let (th, d) = if self.prismatic[i] { (self.theta[i], self.d[i] + qi) } else { (self.theta[i] + qi, self.d[i]) };
-        let (st, ct) = th.sin_cos();
+        let (st, ct) = libm::sincos(th);
         let (ca, sa) = (self.cos_alpha[i], self.sin_alpha[i]);
         let (c0, c1, c2) = (f.r.column(0), f.r.column(1), f.r.column(2));
         let u = c0 * ct + c1 * st;
@@ -111,27 +156,77 @@ impl<const N: usize> Kin<N> {
         Frame { r: Matrix3::from_columns(&[u, y, z]), p }
     }
 
-    /// `T_e^b` and `J_e^b` in one pass.
+    /// `T_e^b` and `J_e^b` in one pass. The chain is walked on plain arrays (the frame's
+    /// columns and origin), the same arithmetic as [`Self::mul_link`] in the same order.
     pub fn fk_jac(&self, q: &SVector<f64, N>, jac: &mut SMatrix<f64, 6, N>) -> Frame {
-        let mut z = [Vector3::zeros(); N];
-        let mut o = [Vector3::zeros(); N];
-        let mut f = self.base;
+        let mut z = [[0.0f64; 3]; N];
+        let mut o = [[0.0f64; 3]; N];
+        let col = |k: usize| -> [f64; 3] { [self.base.r[(0, k)], self.base.r[(1, k)], self.base.r[(2, k)]] };
+        let (mut c0, mut c1, mut c2) = (col(0), col(1), col(2));
+        let mut p: [f64; 3] = [self.base.p[0], self.base.p[1], self.base.p[2]];
         for i in 0..N {
-            z[i] = f.r.column(2).into_owned();
-            o[i] = f.p;
-            f = self.mul_link(&f, i, q[i]);
+            z[i] = c2;
+            o[i] = p;
+            let (th, d) =
+                if self.prismatic[i] { (self.theta[i], self.d[i] + q[i]) } else { (self.theta[i] + q[i], self.d[i]) };
+            let (st, ct) = libm::sincos(th);
+            let (ca, sa, a) = (self.cos_alpha[i], self.sin_alpha[i], self.a[i]);
+            let mut u = [0.0; 3];
+            let mut v = [0.0; 3];
+            for k in 0..3 {
+                u[k] = c0[k] * ct + c1[k] * st;
+                v[k] = c1[k] * ct - c0[k] * st;
+            }
+            // Terms that are exactly zero (`a`, `d`, or the twist's 0 and +-1) are skipped:
+            // the same results as multiplying them out.
+            if a != 0.0 {
+                for k in 0..3 {
+                    p[k] += u[k] * a;
+                }
+            }
+            if d != 0.0 {
+                for k in 0..3 {
+                    p[k] += c2[k] * d;
+                }
+            }
+            let neg = |x: [f64; 3]| [-x[0], -x[1], -x[2]];
+            let (y, w) = match self.twist[i] {
+                Twist::Plus90 => (c2, neg(v)),
+                Twist::Minus90 => (neg(c2), v),
+                Twist::Zero => (v, c2),
+                Twist::Half => (neg(v), neg(c2)),
+                Twist::General => {
+                    let mut y = [0.0; 3];
+                    let mut w = [0.0; 3];
+                    for k in 0..3 {
+                        y[k] = v[k] * ca + c2[k] * sa;
+                        w[k] = c2[k] * ca - v[k] * sa;
+                    }
+                    (y, w)
+                }
+            };
+            (c0, c1, c2) = (u, y, w);
         }
+        let f = Frame {
+            r: Matrix3::new(c0[0], c1[0], c2[0], c0[1], c1[1], c2[1], c0[2], c1[2], c2[2]),
+            p: Vector3::new(p[0], p[1], p[2]),
+        };
         let t_eb = f.mul(&self.end_eff);
+        let pe = [t_eb.p[0], t_eb.p[1], t_eb.p[2]];
+        let js = jac.as_mut_slice();
         for i in 0..N {
-            let (v, w) =
-                if self.prismatic[i] { (z[i], Vector3::zeros()) } else { (z[i].cross(&(t_eb.p - o[i])), z[i]) };
-            let mut c = jac.column_mut(i);
-            c[0] = v[0];
-            c[1] = v[1];
-            c[2] = v[2];
-            c[3] = w[0];
-            c[4] = w[1];
-            c[5] = w[2];
+            let c = &mut js[i * 6..i * 6 + 6];
+            let zi = z[i];
+            if self.prismatic[i] {
+                c[..3].copy_from_slice(&zi);
+                c[3..].fill(0.0);
+            } else {
+                let r = [pe[0] - o[i][0], pe[1] - o[i][1], pe[2] - o[i][2]];
+                c[0] = zi[1] * r[2] - zi[2] * r[1];
+                c[1] = zi[2] * r[0] - zi[0] * r[2];
+                c[2] = zi[0] * r[1] - zi[1] * r[0];
+                c[3..].copy_from_slice(&zi);
+            }
         }
         t_eb
     }

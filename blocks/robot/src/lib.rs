@@ -13,6 +13,12 @@
 //! - [`scene`]: what JOG and critFcn add to a log's 3-D scene.
 //!
 //! It knows nothing of diagrams, tasks or logs beyond the block API of `rexy-runtime`.
+//!
+//! The trigonometry of every step (the joints' sines and cosines in [`kin`], the pose's Euler
+//! angles in [`model::zyx_of`]) comes from the `libm` crate, the Rust port of musl's libm,
+//! rather than the C library: in `rexy bench jog` it is the cheaper of the two, and its results
+//! do not depend on which C library (or version) a machine has, so a log's poses come out the
+//! same wherever it is recorded or replayed.
 
 pub mod block;
 pub mod critfcn;

@@ -66,9 +66,9 @@ pub fn rot_zyx(gamma: f64, beta: f64, alpha: f64) -> Matrix3<f64> {
 
 /// ZYX Euler angles `[gamma, beta, alpha]` of a rotation matrix (`R = Rz Ry Rx`).
 pub fn zyx_of(r: &Matrix3<f64>) -> [f64; 3] {
-    let beta = (-r[(2, 0)]).atan2((r[(0, 0)] * r[(0, 0)] + r[(1, 0)] * r[(1, 0)]).sqrt());
-    let gamma = r[(1, 0)].atan2(r[(0, 0)]);
-    let alpha = r[(2, 1)].atan2(r[(2, 2)]);
+    let beta = libm::atan2(-r[(2, 0)], (r[(0, 0)] * r[(0, 0)] + r[(1, 0)] * r[(1, 0)]).sqrt());
+    let gamma = libm::atan2(r[(1, 0)], r[(0, 0)]);
+    let alpha = libm::atan2(r[(2, 1)], r[(2, 2)]);
     [gamma, beta, alpha]
 }
 

@@ -130,6 +130,111 @@ fn prismatic_joint_moves_along_its_axis_and_compensation_applies() {
     assert!((j.column(0) - SVector::<f64, 6>::from([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])).norm() < 1e-14);
 }
 
+/// `T_e^b` as the textbook writes it: 4x4 DH matrices with the C library's trigonometry and the
+/// twist's own cosine and sine (nothing rounded, nothing skipped), written here from eq. (2).
+fn plain_fk(robot: &Robot, q: &[f64]) -> nalgebra::Matrix4<f64> {
+    let pose = |p: &Pose| {
+        let mut m = nalgebra::Matrix4::identity();
+        let (g, b, a) = (p.zyx[0], p.zyx[1], p.zyx[2]);
+        let r = nalgebra::Rotation3::from_euler_angles(a, b, g).into_inner();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&Vector3::from(p.xyz));
+        m
+    };
+    let mut t = pose(&robot.comp.base);
+    for (r, qi) in robot.dh.iter().zip(q) {
+        let (th, d) = if r.kind == JointType::Prismatic { (r.theta, r.d + qi) } else { (r.theta + qi, r.d) };
+        let (ct, st, ca, sa) = (th.cos(), th.sin(), r.alpha.cos(), r.alpha.sin());
+        #[rustfmt::skip]
+        let link = nalgebra::Matrix4::new(
+            ct, -st * ca, st * sa, r.a * ct,
+            st, ct * ca, -ct * sa, r.a * st,
+            0.0, sa, ca, d,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        t *= link;
+    }
+    t * pose(&robot.comp.end_eff)
+}
+
+mod exact_twists {
+    use super::*;
+    use proptest::prelude::*;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    /// A twist: the exact values a DH table writes, or any angle.
+    fn twist() -> impl Strategy<Value = f64> {
+        prop_oneof![Just(0.0), Just(FRAC_PI_2), Just(-FRAC_PI_2), Just(PI), Just(-PI), -PI..PI]
+    }
+    /// A length that is often exactly zero (the terms `fk_jac` skips).
+    fn length() -> impl Strategy<Value = f64> {
+        prop_oneof![Just(0.0), -0.8..0.8f64]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 400, failure_persistence: None, ..ProptestConfig::default() })]
+        /// `fk_jac` (plain arrays, twists of 0 / +-pi/2 / pi taken as exact, zero `a` and `d`
+        /// skipped, libm's trigonometry) gives the pose of the plain 4x4 product to rounding,
+        /// agrees with `fk`, and its Jacobian with central differences of the plain product.
+        #[test]
+        fn fk_jac_matches_the_plain_dh_product(
+            rows in proptest::collection::vec((length(), length(), twist(), -PI..PI, any::<bool>()), 7),
+            q in proptest::collection::vec(-3.0..3.0f64, 7),
+            base in (length(), length(), length(), -PI..PI, -1.5..1.5f64, -PI..PI),
+            tool in (length(), length(), length()),
+        ) {
+            let robot = Robot {
+                dh: rows
+                    .iter()
+                    .map(|&(d, a, alpha, theta, prismatic)| DhRow {
+                        d,
+                        a,
+                        alpha,
+                        theta,
+                        kind: if prismatic { JointType::Prismatic } else { JointType::Revolute },
+                        label: String::new(),
+                    })
+                    .collect(),
+                comp: Compensation {
+                    base: Pose { xyz: [base.0, base.1, base.2], zyx: [base.3, base.4, base.5] },
+                    end_eff: Pose { xyz: [tool.0, tool.1, tool.2], zyx: [0.0, 0.0, 0.0] },
+                },
+                limits: None,
+            };
+            let kin = Kin::<7>::new(&robot).unwrap();
+            let qv = SVector::<f64, 7>::from_column_slice(&q);
+            let mut j = SMatrix::<f64, 6, 7>::zeros();
+            let t = kin.fk_jac(&qv, &mut j);
+            let plain = plain_fk(&robot, &q);
+            let (r_plain, p_plain) = (plain.fixed_view::<3, 3>(0, 0).into_owned(), plain.fixed_view::<3, 1>(0, 3).into_owned());
+            prop_assert!((t.r - r_plain).amax() < 1e-13, "R {} vs {}", t.r, r_plain);
+            prop_assert!((t.p - p_plain).amax() < 1e-13, "p {} vs {}", t.p, p_plain);
+            let f = kin.fk(&qv);
+            prop_assert!((f.r - t.r).amax() < 1e-15 && (f.p - t.p).amax() < 1e-15);
+            let h = 1e-6;
+            for i in 0..7 {
+                let (mut qp, mut qm) = (q.clone(), q.clone());
+                qp[i] += h;
+                qm[i] -= h;
+                let (tp, tm) = (plain_fk(&robot, &qp), plain_fk(&robot, &qm));
+                let dt = (tp - tm) / (2.0 * h);
+                let v = dt.fixed_view::<3, 1>(0, 3).into_owned();
+                let w = dt.fixed_view::<3, 3>(0, 0) * r_plain.transpose();
+                let omega = Vector3::new(
+                    0.5 * (w[(2, 1)] - w[(1, 2)]),
+                    0.5 * (w[(0, 2)] - w[(2, 0)]),
+                    0.5 * (w[(1, 0)] - w[(0, 1)]),
+                );
+                let col = j.column(i);
+                for k in 0..3 {
+                    prop_assert!((col[k] - v[k]).abs() < 1e-7, "joint {i} v{k}: {} vs {}", col[k], v[k]);
+                    prop_assert!((col[3 + k] - omega[k]).abs() < 1e-7, "joint {i} w{k}: {} vs {}", col[3 + k], omega[k]);
+                }
+            }
+        }
+    }
+}
+
 mod no_panic {
     use proptest::prelude::*;
     use rexy_robot::model;

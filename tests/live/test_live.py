@@ -246,18 +246,21 @@ def lateness(stats):
     return t["lateness_ns"]["p99"], t["ticks"]
 
 
-def test_a_client_that_stops_reading_costs_the_task_nothing(tmp_path):
-    # Baseline: no client.
+def stalled_client_run(tmp_path, k):
+    """A baseline run without a client, then a run with a client that subscribes to everything
+    and never reads again; returns the baseline's p99 lateness, the stalled run's stats, what
+    the client got afterwards, its subscriptions and the stalled run's log."""
     port = free_port()
-    run = start_run(port, 3, tmp_path / "a.mcap", tmp_path / "a.json")
+    run = start_run(port, 3, tmp_path / f"a{k}.mcap", tmp_path / f"a{k}.json")
     _, err = run.communicate(timeout=60)
     assert run.returncode == 0, err
-    base_p99, _ = lateness(json.loads((tmp_path / "a.json").read_text()))
-    # A client that subscribes to everything and never reads again: a small socket receive
-    # buffer, and websockets stops reading the socket once its small queue is full, so the
-    # server's sends back up well within the run (6 s of every channel: about 10 MB).
+    base_p99, _ = lateness(json.loads((tmp_path / f"a{k}.json").read_text()))
+    # A small socket receive buffer, and websockets stops reading the socket once its small
+    # queue is full, so the server's sends back up well within the run (6 s of every channel:
+    # about 10 MB).
     port = free_port()
-    run = start_run(port, 6, tmp_path / "b.mcap", tmp_path / "b.json")
+    log = tmp_path / f"b{k}.mcap"
+    run = start_run(port, 6, log, tmp_path / f"b{k}.json")
     deadline = time.time() + 20
     while True:
         sock = socket.socket()
@@ -284,11 +287,27 @@ def test_a_client_that_stops_reading_costs_the_task_nothing(tmp_path):
         if isinstance(m, bytes):
             got.append(parse_data(m))
     ws.close()
-    stats = json.loads((tmp_path / "b.json").read_text())
-    p99, ticks = lateness(stats)
-    assert p99 <= max(5 * base_p99, base_p99 + 1_000_000), (p99, base_p99)
+    stats = json.loads((tmp_path / f"b{k}.json").read_text())
+    return base_p99, stats, got, subs, log
+
+
+def test_a_client_that_stops_reading_costs_the_task_nothing(tmp_path):
+    # The timing bound must hold in one of three attempts: a cost of the stalled client would
+    # recur in every attempt, the VM's own hiccups (a CI run once saw a p99 of 2.1 ms against a
+    # baseline of 0.28 ms) do not. Every failed attempt is printed; the behaviour is checked on
+    # the attempt that held.
+    failed = []
+    for k in range(3):
+        base_p99, stats, got, subs, log = stalled_client_run(tmp_path, k)
+        p99, ticks = lateness(stats)
+        if p99 <= max(5 * base_p99, base_p99 + 1_000_000):
+            break
+        failed.append((p99, base_p99))
+        print(f"attempt {k + 1}: p99 lateness {p99} ns with the stalled client, {base_p99} ns without")
+    else:
+        raise AssertionError(f"the stalled client slowed the task in all three attempts: {failed}")
     # The log lost nothing: one message per executed tick on every per-tick channel.
-    msgs, _, _ = read_log(tmp_path / "b.mcap")
+    msgs, _, _ = read_log(log)
     assert len(msgs[JOG]) == ticks and len(msgs["/rexy/jog/timing"]) == ticks
     assert all(json.loads(d)["dropped"] == 0 for _, d in msgs["/rexy/jog/timing"][-1:])
     # The client really was too slow: the server shed most of the run for it, and what it did

@@ -7,7 +7,8 @@
 //!
 //! A DH twist whose cosine or sine is within `1e-15` of 0 or +-1 (the `pi/2` of a DH table,
 //! whose double has a cosine of `6e-17`) is taken as exactly that, for every function here
-//! alike; [`Kin::fk_jac`] then skips the multiplications by 0 and 1, and by a zero `a` or `d`.
+//! alike; the chain ([`Kin::fk`], [`Kin::fk_jac`], [`Kin::frames`]) then skips the
+//! multiplications by 0 and 1, and by a zero `a` or `d`.
 
 use crate::model::{JointType, MAX_JOINTS, Robot};
 use nalgebra::{Matrix3, Matrix4, SMatrix, SVector, Vector3};
@@ -138,94 +139,94 @@ impl<const N: usize> Kin<N> {
         f.mul(&self.end_eff)
     }
 
-    /// `f · T_i^{i-1}(qi)` without forming the link's frame: with `c0, c1, c2` the columns of
-    /// `f.r`, `R Rz(theta) Rx(alpha)` has the columns `u = ct c0 + st c1`,
-    /// `ca v + sa c2` and `ca c2 - sa v` (`v = ct c1 - st c0`), and the origin moves by
-    /// `a u + d c2` (24 + 6 multiplications instead of 27 + 9 and the link's own 9).
+    /// `f · T_i^{i-1}(qi)` (see [`Self::advance`]), on a [`Frame`].
     #[inline]
     fn mul_link(&self, f: &Frame, i: usize, qi: f64) -> Frame {
-        let (th, d) = if self.prismatic[i] { (self.theta[i], self.d[i] + qi) } else { (self.theta[i] + qi, self.d[i]) };
-        let (st, ct) = libm::sincos(th);
-        let (ca, sa) = (self.cos_alpha[i], self.sin_alpha[i]);
-        let (c0, c1, c2) = (f.r.column(0), f.r.column(1), f.r.column(2));
-        let u = c0 * ct + c1 * st;
-        let v = c1 * ct - c0 * st;
-        let p = f.p + u * self.a[i] + c2 * d;
-        let y = v * ca + c2 * sa;
-        let z = c2 * ca - v * sa;
-        Frame { r: Matrix3::from_columns(&[u, y, z]), p }
+        let mut c = [[0.0f64; 3]; 3];
+        for (k, ck) in c.iter_mut().enumerate() {
+            *ck = [f.r[(0, k)], f.r[(1, k)], f.r[(2, k)]];
+        }
+        let mut p = [f.p[0], f.p[1], f.p[2]];
+        self.advance(&mut c, &mut p, i, qi);
+        Frame { r: Matrix3::from_fn(|r, k| c[k][r]), p: Vector3::from(p) }
     }
 
-    /// `T_e^b` and `J_e^b` in one pass. The chain is walked on plain arrays (the frame's
-    /// columns and origin), the same arithmetic as [`Self::mul_link`] in the same order.
+    /// `f · T_i^{i-1}(qi)` in place, `f` as its rotation's columns `c` and its origin `p`,
+    /// without forming the link's frame: `R Rz(theta) Rx(alpha)` has the columns
+    /// `u = ct c0 + st c1`, `ca v + sa c2` and `ca c2 - sa v` (`v = ct c1 - st c0`), and the
+    /// origin moves by `a u + d c2`. Terms that are exactly zero (`a`, `d`, or the twist's 0 and
+    /// +-1) are skipped: the same results as multiplying them out.
+    #[inline(always)]
+    fn advance(&self, c: &mut [[f64; 3]; 3], p: &mut [f64; 3], i: usize, qi: f64) {
+        let (th, d) = if self.prismatic[i] { (self.theta[i], self.d[i] + qi) } else { (self.theta[i] + qi, self.d[i]) };
+        let (st, ct) = libm::sincos(th);
+        let (ca, sa, a) = (self.cos_alpha[i], self.sin_alpha[i], self.a[i]);
+        let [c0, c1, c2] = *c;
+        let mut u = [0.0; 3];
+        let mut v = [0.0; 3];
+        for k in 0..3 {
+            u[k] = c0[k] * ct + c1[k] * st;
+            v[k] = c1[k] * ct - c0[k] * st;
+        }
+        if a != 0.0 {
+            for k in 0..3 {
+                p[k] += u[k] * a;
+            }
+        }
+        if d != 0.0 {
+            for k in 0..3 {
+                p[k] += c2[k] * d;
+            }
+        }
+        let neg = |x: [f64; 3]| [-x[0], -x[1], -x[2]];
+        let (y, w) = match self.twist[i] {
+            Twist::Plus90 => (c2, neg(v)),
+            Twist::Minus90 => (neg(c2), v),
+            Twist::Zero => (v, c2),
+            Twist::Half => (neg(v), neg(c2)),
+            Twist::General => {
+                let mut y = [0.0; 3];
+                let mut w = [0.0; 3];
+                for k in 0..3 {
+                    y[k] = v[k] * ca + c2[k] * sa;
+                    w[k] = c2[k] * ca - v[k] * sa;
+                }
+                (y, w)
+            }
+        };
+        *c = [u, y, w];
+    }
+
+    /// `T_e^b` and `J_e^b` in one pass, walking the chain with [`Self::advance`].
     pub fn fk_jac(&self, q: &SVector<f64, N>, jac: &mut SMatrix<f64, 6, N>) -> Frame {
         let mut z = [[0.0f64; 3]; N];
         let mut o = [[0.0f64; 3]; N];
-        let col = |k: usize| -> [f64; 3] { [self.base.r[(0, k)], self.base.r[(1, k)], self.base.r[(2, k)]] };
-        let (mut c0, mut c1, mut c2) = (col(0), col(1), col(2));
+        let mut c = [[0.0f64; 3]; 3];
+        for (k, ck) in c.iter_mut().enumerate() {
+            *ck = [self.base.r[(0, k)], self.base.r[(1, k)], self.base.r[(2, k)]];
+        }
         let mut p: [f64; 3] = [self.base.p[0], self.base.p[1], self.base.p[2]];
         for i in 0..N {
-            z[i] = c2;
+            z[i] = c[2];
             o[i] = p;
-            let (th, d) =
-                if self.prismatic[i] { (self.theta[i], self.d[i] + q[i]) } else { (self.theta[i] + q[i], self.d[i]) };
-            let (st, ct) = libm::sincos(th);
-            let (ca, sa, a) = (self.cos_alpha[i], self.sin_alpha[i], self.a[i]);
-            let mut u = [0.0; 3];
-            let mut v = [0.0; 3];
-            for k in 0..3 {
-                u[k] = c0[k] * ct + c1[k] * st;
-                v[k] = c1[k] * ct - c0[k] * st;
-            }
-            // Terms that are exactly zero (`a`, `d`, or the twist's 0 and +-1) are skipped:
-            // the same results as multiplying them out.
-            if a != 0.0 {
-                for k in 0..3 {
-                    p[k] += u[k] * a;
-                }
-            }
-            if d != 0.0 {
-                for k in 0..3 {
-                    p[k] += c2[k] * d;
-                }
-            }
-            let neg = |x: [f64; 3]| [-x[0], -x[1], -x[2]];
-            let (y, w) = match self.twist[i] {
-                Twist::Plus90 => (c2, neg(v)),
-                Twist::Minus90 => (neg(c2), v),
-                Twist::Zero => (v, c2),
-                Twist::Half => (neg(v), neg(c2)),
-                Twist::General => {
-                    let mut y = [0.0; 3];
-                    let mut w = [0.0; 3];
-                    for k in 0..3 {
-                        y[k] = v[k] * ca + c2[k] * sa;
-                        w[k] = c2[k] * ca - v[k] * sa;
-                    }
-                    (y, w)
-                }
-            };
-            (c0, c1, c2) = (u, y, w);
+            self.advance(&mut c, &mut p, i, q[i]);
         }
-        let f = Frame {
-            r: Matrix3::new(c0[0], c1[0], c2[0], c0[1], c1[1], c2[1], c0[2], c1[2], c2[2]),
-            p: Vector3::new(p[0], p[1], p[2]),
-        };
+        let f = Frame { r: Matrix3::from_fn(|r, k| c[k][r]), p: Vector3::from(p) };
         let t_eb = f.mul(&self.end_eff);
         let pe = [t_eb.p[0], t_eb.p[1], t_eb.p[2]];
         let js = jac.as_mut_slice();
         for i in 0..N {
-            let c = &mut js[i * 6..i * 6 + 6];
+            let col = &mut js[i * 6..i * 6 + 6];
             let zi = z[i];
             if self.prismatic[i] {
-                c[..3].copy_from_slice(&zi);
-                c[3..].fill(0.0);
+                col[..3].copy_from_slice(&zi);
+                col[3..].fill(0.0);
             } else {
                 let r = [pe[0] - o[i][0], pe[1] - o[i][1], pe[2] - o[i][2]];
-                c[0] = zi[1] * r[2] - zi[2] * r[1];
-                c[1] = zi[2] * r[0] - zi[0] * r[2];
-                c[2] = zi[0] * r[1] - zi[1] * r[0];
-                c[3..].copy_from_slice(&zi);
+                col[0] = zi[1] * r[2] - zi[2] * r[1];
+                col[1] = zi[2] * r[0] - zi[0] * r[2];
+                col[2] = zi[0] * r[1] - zi[1] * r[0];
+                col[3..].copy_from_slice(&zi);
             }
         }
         t_eb
